@@ -1,0 +1,1 @@
+"""Flight dynamics: the JSBSim quadrotor behind a SI/NED/FRD interface."""

@@ -1,0 +1,91 @@
+"""Typed values that cross the FDM boundary.
+
+Everything here is SI, positions and velocities in the local NED frame whose origin is the start
+point on the ground, body quantities in FRD. Conversions from JSBSim's imperial units and frames
+happen only in :mod:`harness.dynamics.fdm`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+
+class YawMode(IntEnum):
+    """How the inner loop interprets the yaw channel of :class:`InnerLoopCommand`."""
+
+    ANGLE = 0  # hold ``yaw_rad``
+    RATE = 1  # track ``yaw_rate_radps``
+
+
+class AttitudeMode(IntEnum):
+    """How the inner loop interprets roll/pitch of :class:`InnerLoopCommand`."""
+
+    ANGLE = 0  # track ``roll_rad`` / ``pitch_rad`` (the paper's attitude-stabilised controller)
+    BODY_RATE = 1  # track ``roll_rate_radps`` / ``pitch_rate_radps`` directly
+
+
+@dataclass(frozen=True, slots=True)
+class InnerLoopCommand:
+    """The input u = (roll, pitch, yaw, thrust) of the attitude-stabilised inner loop.
+
+    ``thrust_norm`` is the raw collective command in [0, 1], *including* the dead band: below the
+    aircraft's dead band the props idle (see ``aircraft/README.md`` for the numbers).
+    """
+
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    yaw_rate_radps: float = 0.0
+    thrust_norm: float = 0.0
+    yaw_mode: YawMode = YawMode.RATE
+    attitude_mode: AttitudeMode = AttitudeMode.ANGLE
+    roll_rate_radps: float = 0.0
+    pitch_rate_radps: float = 0.0
+
+
+IDLE_COMMAND = InnerLoopCommand()
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """Ground-truth state of the simulated vehicle at ``time_s``.
+
+    Fields (units, frame, shape):
+
+    - ``time_s``: simulation time since start [s], scalar.
+    - ``pos_ned_m``: position of the CG relative to the start point, NED [m], (3,).
+    - ``vel_ned_mps``: velocity, NED [m/s], (3,).
+    - ``accel_ned_mps2``: kinematic acceleration, NED [m/s^2], (3,) (no gravity: 0 at rest).
+    - ``quat_wxyz``: attitude, rotation body FRD -> NED, scalar first, (4,).
+    - ``euler_rad``: roll, pitch, yaw (ZYX Tait-Bryan) [rad], (3,).
+    - ``rates_frd_radps``: body angular rates p, q, r [rad/s], (3,).
+    - ``specific_force_frd_mps2``: what an ideal accelerometer at the CG measures, FRD
+      [m/s^2], (3,) (about (0, 0, -9.81) at rest).
+    - ``agl_m``: height of the CG above ground level [m].
+    - ``lat_deg``, ``lon_deg``, ``alt_msl_m``: geodetic position (WGS-84) [deg, deg, m].
+    - ``motor_cmd_norm``: per-motor command after mixer and lag, order FR, AL, FL, AR, (4,).
+    - ``thrust_n``: total rotor thrust including ground effect [N].
+    - ``ground_effect_gain``: T_IGE / T_OGE applied this step [-].
+    - ``on_ground``: any contact point is touching the ground.
+    """
+
+    time_s: float
+    pos_ned_m: np.ndarray
+    vel_ned_mps: np.ndarray
+    accel_ned_mps2: np.ndarray
+    quat_wxyz: np.ndarray
+    euler_rad: np.ndarray
+    rates_frd_radps: np.ndarray
+    specific_force_frd_mps2: np.ndarray
+    agl_m: float
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    motor_cmd_norm: np.ndarray
+    thrust_n: float
+    ground_effect_gain: float
+    on_ground: bool
+    extra: dict = field(default_factory=dict)
