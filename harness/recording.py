@@ -1,0 +1,119 @@
+"""Ground-truth and MAVLink recordings written by the vehicle process.
+
+Both are flushed at least once per second of simulation time, so a run that is killed loses at
+most the last second.
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+from typing import IO
+
+from harness.dynamics.state import InnerLoopCommand, VehicleState
+
+TRUTH_COLUMNS = (
+    "time_s",
+    "north_m", "east_m", "down_m", "alt_m",
+    "vn_mps", "ve_mps", "vd_mps",
+    "an_mps2", "ae_mps2", "ad_mps2",
+    "roll_rad", "pitch_rad", "yaw_rad",
+    "p_radps", "q_radps", "r_radps",
+    "thrust_cmd_norm", "roll_cmd_rad", "pitch_cmd_rad", "yaw_cmd_rad", "yaw_rate_cmd_radps",
+    "motor1_norm", "motor2_norm", "motor3_norm", "motor4_norm",
+    "thrust_n", "ground_effect_gain", "agl_m", "on_ground",
+    "armed", "mode", "offboard_signal", "crashed", "event",
+)  # fmt: skip
+
+
+class TruthRecorder:
+    """``truth.csv``: one row per control tick, the state *before* the tick's command is applied.
+
+    Rows are buffered and written once per ``flush_every`` ticks (one sim second by default):
+    formatting a row costs ~10 us, so the recorder stays off the lockstep loop's critical path.
+    """
+
+    def __init__(self, path: Path, flush_every: int = 36) -> None:
+        self.path = Path(path)
+        self._file: IO[str] = self.path.open("w", encoding="utf-8", newline="")
+        self._file.write(",".join(TRUTH_COLUMNS) + "\n")
+        self._rows: list[str] = []
+        self._flush_every = max(1, flush_every)
+        self._pending_events: list[str] = []
+
+    def mark_event(self, text: str) -> None:
+        """Attach an event label (e.g. ``failsafe:land``) to the next recorded row."""
+        self._pending_events.append(text.replace(",", ";").replace("\n", " "))
+
+    def record(
+        self,
+        state: VehicleState,
+        command: InnerLoopCommand,
+        armed: bool,
+        mode: str,
+        offboard_signal: bool,
+        crashed: bool,
+    ) -> None:
+        p, v, a = state.pos_ned_m, state.vel_ned_mps, state.accel_ned_mps2
+        e, w, m = state.euler_rad, state.rates_frd_radps, state.motor_cmd_norm
+        values = (
+            state.time_s,
+            p[0], p[1], p[2], -p[2],
+            v[0], v[1], v[2],
+            a[0], a[1], a[2],
+            e[0], e[1], e[2],
+            w[0], w[1], w[2],
+            command.thrust_norm, command.roll_rad, command.pitch_rad,
+            command.yaw_rad, command.yaw_rate_radps,
+            m[0], m[1], m[2], m[3],
+            state.thrust_n, state.ground_effect_gain, state.agl_m,
+        )  # fmt: skip
+        event = "|".join(self._pending_events)
+        self._pending_events.clear()
+        row = ",".join([repr(float(x)) for x in values])
+        self._rows.append(
+            f"{row},{int(state.on_ground)},{int(armed)},{mode},{int(offboard_signal)},"
+            f"{int(crashed)},{event}\n"
+        )
+        if len(self._rows) >= self._flush_every:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._rows:
+            self._file.write("".join(self._rows))
+            self._rows.clear()
+        self._file.flush()
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self.flush()
+            self._file.close()
+
+
+class TlogWriter:
+    """MAVLink telemetry log in the ``.tlog`` format read by pymavlink's ``mavlogdump.py``.
+
+    Each packet is preceded by its timestamp as a big-endian uint64 in microseconds. We stamp with
+    *simulation* time so that a lockstep run's tlog is reproducible bit for bit.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._file = self.path.open("wb")
+        self._chunks: list[bytes] = []
+        self._pack = struct.Struct(">Q").pack
+
+    def write(self, now_s: float, packet: bytes) -> None:
+        self._chunks.append(self._pack(round(now_s * 1e6)))
+        self._chunks.append(packet)
+
+    def flush(self) -> None:
+        if self._chunks:
+            self._file.write(b"".join(self._chunks))
+            self._chunks.clear()
+        self._file.flush()
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self.flush()
+            self._file.close()
