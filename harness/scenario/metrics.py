@@ -1,0 +1,506 @@
+"""Metrics over a recorded run, evaluated on a time window.
+
+Two layers:
+
+- small pure functions over numpy arrays (``rmse``, ``tilt_deg``, ``settling_time`` ...), easy to
+  test with synthetic data;
+- :data:`METRICS`, the registry that criteria and ``summary.json`` use: each :class:`MetricSpec`
+  knows its unit, whether it is a number or a boolean, which parameters it takes and how to
+  compute itself from a :class:`RunData` (truth columns, setpoint schedule, controller log) over a
+  window ``(t0_s, t1_s)`` (inclusive, simulation seconds).
+
+A metric that cannot be computed (no samples in the window, a column missing from the log, a
+vehicle that never took off) returns ``nan``; a criterion over ``nan`` fails with that reason.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+# --------------------------------------------------------------------------------------------
+# Setpoint schedule
+
+
+@dataclass(frozen=True)
+class SetpointSchedule:
+    """Piecewise-constant setpoints: entry *i* holds from ``t_s[i]`` until ``t_s[i + 1]``."""
+
+    t_s: np.ndarray
+    alt_m: np.ndarray
+    north_m: np.ndarray
+    east_m: np.ndarray
+
+    @classmethod
+    def constant(cls, alt_m: float, north_m: float = 0.0, east_m: float = 0.0) -> SetpointSchedule:
+        return cls.from_rows([(0.0, alt_m, north_m, east_m)])
+
+    @classmethod
+    def from_rows(cls, rows: Sequence[tuple[float, float, float, float]]) -> SetpointSchedule:
+        arr = np.asarray(rows, dtype=float).reshape(-1, 4)
+        if arr.shape[0] == 0:
+            raise ValueError("a setpoint schedule needs at least one entry")
+        return cls(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
+
+    def _index(self, times_s: np.ndarray) -> np.ndarray:
+        idx = np.searchsorted(self.t_s, np.asarray(times_s, dtype=float), side="right") - 1
+        return np.clip(idx, 0, len(self.t_s) - 1)
+
+    def at(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(alt_m, north_m, east_m) in force at each time."""
+        i = self._index(times_s)
+        return self.alt_m[i], self.north_m[i], self.east_m[i]
+
+    def to_json(self) -> list[dict[str, float]]:
+        return [
+            {"t_s": float(t), "alt_m": float(a), "north_m": float(n), "east_m": float(e)}
+            for t, a, n, e in zip(self.t_s, self.alt_m, self.north_m, self.east_m, strict=True)
+        ]
+
+
+# --------------------------------------------------------------------------------------------
+# Pure array functions
+
+
+def window_mask(t_s: np.ndarray, window: tuple[float, float], eps: float = 1e-9) -> np.ndarray:
+    """Samples with ``t0 <= t <= t1`` (inclusive, with a little slack for float time stamps)."""
+    t0, t1 = window
+    return (t_s >= t0 - eps) & (t_s <= t1 + eps)
+
+
+def rmse(err: np.ndarray) -> float:
+    err = np.asarray(err, dtype=float)
+    return float(np.sqrt(np.mean(err * err))) if err.size else math.nan
+
+
+def max_abs(err: np.ndarray) -> float:
+    err = np.asarray(err, dtype=float)
+    return float(np.max(np.abs(err))) if err.size else math.nan
+
+
+def tilt_deg(roll_rad: np.ndarray, pitch_rad: np.ndarray) -> np.ndarray:
+    """Angle between body down axis and NED down [deg] for ZYX Euler angles."""
+    c = np.clip(np.cos(roll_rad) * np.cos(pitch_rad), -1.0, 1.0)
+    return np.degrees(np.arccos(c))
+
+
+def first_time(t_s: np.ndarray, condition: np.ndarray) -> float:
+    """Time of the first sample where ``condition`` holds, ``nan`` if never."""
+    idx = np.flatnonzero(condition)
+    return float(t_s[idx[0]]) if idx.size else math.nan
+
+
+def settling_time(t_s: np.ndarray, err: np.ndarray, band: float) -> float:
+    """Time from ``t_s[0]`` until ``|err|`` enters the band and stays in it to the last sample.
+
+    ``nan`` if the last sample is outside the band (never settles) or there are no samples.
+    """
+    if t_s.size == 0:
+        return math.nan
+    outside = np.abs(err) > band
+    if outside[-1]:
+        return math.nan
+    idx = np.flatnonzero(outside)
+    if idx.size == 0:
+        return 0.0
+    return float(t_s[idx[-1] + 1] - t_s[0])
+
+
+def overshoot(err: np.ndarray) -> float:
+    """Largest excursion past the setpoint, for ``err = measured - setpoint`` over a window.
+
+    The approach direction is the sign of the error at the window start (a vehicle below its
+    setpoint overshoots upwards); with zero initial error, the largest absolute error.
+    """
+    err = np.asarray(err, dtype=float)
+    if err.size == 0:
+        return math.nan
+    direction = -np.sign(err[0])
+    if direction == 0:
+        return max_abs(err)
+    return float(max(0.0, np.max(direction * err)))
+
+
+# --------------------------------------------------------------------------------------------
+# Run data
+
+
+class MissingData(Exception):  # noqa: N818 - internal signal, becomes a nan with a reason
+    """A metric needs a column the log does not have."""
+
+
+@dataclass
+class RunData:
+    """What the metrics see: truth columns, the setpoint schedule, optionally the controller log.
+
+    Numeric CSV columns are float arrays; columns with any non-numeric entry stay string arrays.
+    """
+
+    truth: dict[str, np.ndarray]
+    setpoints: SetpointSchedule
+    duration_s: float
+    controller: dict[str, np.ndarray] | None = None
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+    @classmethod
+    def from_files(
+        cls,
+        truth_csv: Path,
+        setpoints: SetpointSchedule,
+        duration_s: float,
+        controller_csv: Path | None = None,
+    ) -> RunData:
+        controller = None
+        if controller_csv is not None and Path(controller_csv).is_file():
+            controller = read_csv_columns(controller_csv)
+        return cls(read_csv_columns(truth_csv), setpoints, duration_s, controller)
+
+    def column(self, *names: str) -> np.ndarray:
+        for name in names:
+            if name in self.truth:
+                return self.truth[name]
+        raise MissingData(f"truth log has no column {' / '.join(names)}")
+
+    def numeric(self, *names: str) -> np.ndarray:
+        col = self.column(*names)
+        if col.dtype.kind not in "fiub":
+            raise MissingData(f"truth column {names[0]} is not numeric")
+        return col.astype(float)
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return self.numeric("time_s", "t_s")
+
+    def alt_m(self) -> np.ndarray:
+        if "alt_m" in self.truth:
+            return self.numeric("alt_m")
+        return -self.numeric("down_m")
+
+    def airborne(self) -> np.ndarray:
+        if "on_ground" in self.truth:
+            return self.numeric("on_ground") < 0.5
+        return self.numeric("agl_m") > 0.05
+
+
+def read_csv_columns(path: Path) -> dict[str, np.ndarray]:
+    """Read a CSV with a header into ``{column: array}``; tolerates a truncated last line."""
+    with open(path, newline="") as fh:
+        reader = csv.reader(fh)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            return {}
+        rows = [r for r in reader if len(r) == len(header)]
+    columns: dict[str, np.ndarray] = {}
+    for j, name in enumerate(header):
+        raw = [r[j] for r in rows]
+        try:
+            columns[name] = np.array([float(v) if v != "" else math.nan for v in raw], dtype=float)
+        except ValueError:
+            columns[name] = np.array(raw, dtype=str)
+    return columns
+
+
+# --------------------------------------------------------------------------------------------
+# Registry
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """A metric parameter: ``kind`` is ``"float"`` (a number), ``"time"`` (a time expression like
+    ``events[0].end + 2``, resolved to seconds when the scenario loads) or ``"choice"``."""
+
+    kind: str
+    default: Any
+    choices: tuple[str, ...] = ()
+    min: float | None = None
+
+
+@dataclass(frozen=True)
+class MetricSpec:
+    name: str
+    kind: str  # "float" | "bool"
+    unit: str
+    description: str
+    compute: Callable[..., float | bool]
+    params: Mapping[str, ParamSpec] = field(default_factory=dict)
+
+
+AXES = ("alt", "north", "east", "lateral")
+PX4_FAILSAFE_MODES = ("LAND", "HOLD", "LOITER", "RTL", "DESCEND", "TERMINATION")
+PX4_FAILSAFE_CUSTOM = {
+    # (main, sub) of PX4's custom_mode = main << 16 | sub << 24
+    (4, 3): "AUTO_LOITER",
+    (4, 5): "AUTO_RTL",
+    (4, 6): "AUTO_LAND",
+    (4, 10): "AUTO_PRECLAND",
+}
+
+
+def _windowed(data: RunData, window: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    t = data.t_s
+    m = window_mask(t, window)
+    return t, m
+
+
+def _axis_error(data: RunData, axis: str) -> np.ndarray:
+    t = data.t_s
+    sp_alt, sp_n, sp_e = data.setpoints.at(t)
+    if axis == "alt":
+        return data.alt_m() - sp_alt
+    if axis == "north":
+        return data.numeric("north_m") - sp_n
+    if axis == "east":
+        return data.numeric("east_m") - sp_e
+    if axis == "lateral":
+        return np.hypot(data.numeric("north_m") - sp_n, data.numeric("east_m") - sp_e)
+    raise MissingData(f"unknown axis {axis}")
+
+
+def _rmse_axis(axis: str) -> Callable[..., float]:
+    def compute(data: RunData, window: tuple[float, float]) -> float:
+        _, m = _windowed(data, window)
+        return rmse(_axis_error(data, axis)[m])
+
+    return compute
+
+
+def _max_axis(axis: str) -> Callable[..., float]:
+    def compute(data: RunData, window: tuple[float, float]) -> float:
+        _, m = _windowed(data, window)
+        return max_abs(_axis_error(data, axis)[m])
+
+    return compute
+
+
+def _time_to_takeoff(data: RunData, window: tuple[float, float], height_m: float) -> float:
+    t, m = _windowed(data, window)
+    cond = data.airborne() & (data.alt_m() >= height_m) & m
+    return first_time(t, cond) - window[0]
+
+
+def _airborne_fraction(data: RunData, window: tuple[float, float]) -> float:
+    _, m = _windowed(data, window)
+    air = data.airborne()[m]
+    return float(np.mean(air)) if air.size else math.nan
+
+
+def _time_airborne(data: RunData, window: tuple[float, float]) -> float:
+    t, m = _windowed(data, window)
+    if np.count_nonzero(m) < 2:
+        return math.nan
+    air = data.airborne()
+    dt = np.diff(t, append=t[-1])
+    return float(np.sum(dt[m & air]))
+
+
+def _max_tilt(data: RunData, window: tuple[float, float]) -> float:
+    _, m = _windowed(data, window)
+    tilt = tilt_deg(data.numeric("roll_rad"), data.numeric("pitch_rad"))
+    return max_abs(tilt[m])
+
+
+def _crashed(data: RunData, window: tuple[float, float]) -> bool:
+    _, m = _windowed(data, window)
+    col = data.numeric("crashed")
+    return bool(np.any(col[m] > 0.5))
+
+
+def mode_names(mode: np.ndarray) -> np.ndarray:
+    """Mode column as upper-case names (PX4 custom_mode integers decoded where known)."""
+    if mode.dtype.kind in "fiub":
+        out = []
+        for v in mode:
+            if not np.isfinite(v):
+                out.append("")
+                continue
+            cm = int(v)
+            main, sub = (cm >> 16) & 0xFF, (cm >> 24) & 0xFF
+            if main == 6:
+                out.append("OFFBOARD")
+            else:
+                out.append(PX4_FAILSAFE_CUSTOM.get((main, sub), f"MODE_{cm}"))
+        return np.array(out, dtype=str)
+    return np.char.upper(mode.astype(str))
+
+
+def _failsafe_triggered(data: RunData, window: tuple[float, float]) -> bool:
+    _, m = _windowed(data, window)
+    if "failsafe" in data.truth and data.truth["failsafe"].dtype.kind in "fiub":
+        return bool(np.any(data.truth["failsafe"][m] > 0.5))
+    ev = data.truth.get("event")
+    if (
+        ev is not None
+        and ev.dtype.kind == "U"
+        and np.any(np.char.find(np.char.lower(ev[m]), "failsafe") >= 0)
+    ):
+        return True
+    names = mode_names(data.column("mode"))
+    was_offboard = np.maximum.accumulate(np.char.find(names, "OFFBOARD") >= 0)
+    is_fs = np.zeros(names.shape, dtype=bool)
+    for key in PX4_FAILSAFE_MODES:
+        is_fs |= np.char.find(names, key) >= 0
+    return bool(np.any(is_fs & was_offboard & m))
+
+
+LATENCY_COLUMNS = ("step_latency_ms", "latency_ms", "step_time_ms", "compute_ms")
+LATENCY_US_COLUMNS = ("step_latency_us", "step_time_us", "compute_us")
+
+
+def _controller_latency(data: RunData, window: tuple[float, float], stat: str) -> float:
+    log = data.controller
+    if not log:
+        raise MissingData("no controller log")
+    col = None
+    for name in LATENCY_COLUMNS:
+        if name in log and log[name].dtype.kind == "f":
+            col = log[name]
+    for name in LATENCY_US_COLUMNS:
+        if col is None and name in log and log[name].dtype.kind == "f":
+            col = log[name] / 1000.0
+    if col is None:
+        raise MissingData("controller log has no step latency column")
+    t = next((log[n] for n in ("time_s", "t_s", "vehicle_time_s") if n in log), None)
+    vals = col[window_mask(t, window)] if t is not None and t.dtype.kind == "f" else col
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return math.nan
+    if stat == "max":
+        return float(np.max(vals))
+    if stat == "p95":
+        return float(np.percentile(vals, 95))
+    return float(np.mean(vals))
+
+
+def _settling(data: RunData, window: tuple[float, float], band_m: float, axis: str) -> float:
+    t, m = _windowed(data, window)
+    return settling_time(t[m], _axis_error(data, axis)[m], band_m)
+
+
+def _overshoot(data: RunData, window: tuple[float, float], axis: str) -> float:
+    _, m = _windowed(data, window)
+    return overshoot(_axis_error(data, axis)[m])
+
+
+_AXIS = ParamSpec("choice", "alt", choices=AXES)
+_AXIS_SIGNED = ParamSpec("choice", "alt", choices=("alt", "north", "east"))
+
+METRICS: dict[str, MetricSpec] = {
+    spec.name: spec
+    for spec in [
+        MetricSpec("rmse_alt_m", "float", "m", "RMS altitude error", _rmse_axis("alt")),
+        MetricSpec("max_abs_alt_err_m", "float", "m", "largest |altitude error|", _max_axis("alt")),
+        MetricSpec(
+            "rmse_lateral_m",
+            "float",
+            "m",
+            "RMS horizontal distance to the setpoint",
+            _rmse_axis("lateral"),
+        ),
+        MetricSpec(
+            "max_abs_lateral_m",
+            "float",
+            "m",
+            "largest horizontal distance to the setpoint",
+            _max_axis("lateral"),
+        ),
+        MetricSpec(
+            "time_to_takeoff_s",
+            "float",
+            "s",
+            "from window start until airborne and above height_m",
+            _time_to_takeoff,
+            {"height_m": ParamSpec("float", 0.1, min=0.0)},
+        ),
+        MetricSpec(
+            "airborne_fraction",
+            "float",
+            "1",
+            "fraction of samples off the ground",
+            _airborne_fraction,
+        ),
+        MetricSpec("time_airborne_s", "float", "s", "time off the ground", _time_airborne),
+        MetricSpec("max_tilt_deg", "float", "deg", "largest tilt from level", _max_tilt),
+        MetricSpec("crashed", "bool", "", "the crash detector fired", _crashed),
+        MetricSpec(
+            "failsafe_triggered",
+            "bool",
+            "",
+            "the vehicle left OFFBOARD for a failsafe mode (LAND/HOLD/RTL)",
+            _failsafe_triggered,
+        ),
+        MetricSpec(
+            "settling_time_s",
+            "float",
+            "s",
+            "from window start until |error| stays within band_m to the window end",
+            _settling,
+            {"band_m": ParamSpec("float", 0.05, min=0.0), "axis": _AXIS},
+        ),
+        MetricSpec(
+            "overshoot_m",
+            "float",
+            "m",
+            "largest excursion past the setpoint after the window start",
+            _overshoot,
+            {"axis": _AXIS_SIGNED},
+        ),
+        MetricSpec(
+            "controller_step_latency_ms",
+            "float",
+            "ms",
+            "controller step latency from its log (stat: mean, p95, max)",
+            _controller_latency,
+            {"stat": ParamSpec("choice", "max", choices=("mean", "p95", "max"))},
+        ),
+    ]
+}
+
+#: Metrics reported in summary.json for the whole run, whatever the criteria.
+DEFAULT_REPORT = (
+    "rmse_alt_m",
+    "max_abs_alt_err_m",
+    "rmse_lateral_m",
+    "max_abs_lateral_m",
+    "time_to_takeoff_s",
+    "airborne_fraction",
+    "time_airborne_s",
+    "max_tilt_deg",
+    "crashed",
+    "failsafe_triggered",
+    "controller_step_latency_ms",
+)
+
+
+@dataclass(frozen=True)
+class MetricValue:
+    value: float | bool
+    reason: str | None = None  # why it is nan, if it is
+
+    def to_json(self) -> float | bool | None:
+        if isinstance(self.value, bool):
+            return self.value
+        return float(self.value) if math.isfinite(self.value) else None
+
+
+def evaluate_metric(
+    name: str, data: RunData, window: tuple[float, float], params: Mapping[str, Any] | None = None
+) -> MetricValue:
+    """Compute one registered metric; missing data becomes ``nan`` with a reason."""
+    spec = METRICS[name]
+    kwargs = {k: p.default for k, p in spec.params.items()}
+    kwargs.update(params or {})
+    try:
+        value = spec.compute(data, window, **kwargs)
+    except MissingData as exc:
+        return MetricValue(math.nan, str(exc))
+    if spec.kind == "bool":
+        return MetricValue(bool(value))
+    value = float(value)
+    return MetricValue(value, None if math.isfinite(value) else "no value in the window")
