@@ -1,0 +1,129 @@
+"""Exploratory Hebbian (EH) readout learning, reward-modulated (Hoerzer, Legenstein & Maass 2012).
+
+Per control step, for each readout channel i:
+
+    y_noisy_t = y_t + nu_t,                 nu_t ~ N(mu, sigma)       (explore)
+    ybar_t    = alpha ybar_{t-1} + (1 - alpha) y_noisy_t
+    M_t       = 1 if P_t > Pbar_{t-1} else 0                          (learn)
+    dW_t      = eta_t (y_noisy_{t-T} - ybar_{t-T}) M_t r_{t-T}
+    Pbar_t    = alpha Pbar_{t-1} + (1 - alpha) P_t
+
+Why it works: y_noisy - ybar is (mostly) the exploration noise; the reward rising above its recent
+average means that noise was good, so the readout is moved toward it, in the direction of the
+reservoir state that produced it. This is a stochastic policy gradient with a binary baseline-
+corrected reward. The delay T matters because the reward observed now (e.g. an acceleration)
+reflects the action sent T steps ago; a ring buffer keeps (r, y_noisy, ybar) of past steps.
+
+Ordering follows the authors' code (``smp_base`` ``learnEH``): ybar already includes the current
+sample when the difference is taken, and M compares P_t with the low-pass value from *before* P_t
+is mixed in. The paper's notation (Pbar_t = alpha P_{t-1} + (1 - alpha) P_t) is ambiguous; the
+code's version is what was run.
+
+Use (one control step; ``reward`` is the reward computed from the observation of this step):
+
+    eta = schedule.eta(step)
+    learner.learn(reward, reservoir.W_out, eta)   # uses buffered step t-T; no-op while t < T
+    y = reservoir.step(u)
+    y_noisy = learner.explore(y, reservoir.r)     # pushes (r, y_noisy, ybar) for step t
+    reservoir.set_feedback(y_noisy)               # efference copy of what is actually sent
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import HebbianConfig
+
+
+class ExploratoryHebbian:
+    """EH learner state: exploration noise, low-pass filters, ring buffer, modulator history."""
+
+    def __init__(
+        self, config: HebbianConfig, n_units: int, n_outputs: int, rng: np.random.Generator
+    ) -> None:
+        self.config = config
+        self.rng = rng
+        self.n_units = n_units
+        self.n_outputs = n_outputs
+        self.lags = config.lags
+        self._len = max(self.lags) + 1
+        self._r = np.zeros((self._len, n_units))
+        self._y = np.zeros((self._len, n_outputs))
+        self._ybar_buf = np.zeros((self._len, n_outputs))
+        self.ybar = np.zeros(n_outputs)
+        self.pbar = np.zeros(n_outputs)
+        self.modulator = np.zeros(n_outputs)
+        self.n_pushed = 0
+        """Steps pushed into the buffer (the index t of the next ``explore``)."""
+        self.n_updates = 0
+        """Learning steps taken (counts eta annealing time)."""
+        self.last_dw_norm = 0.0
+        self._nu = np.zeros(n_outputs)
+
+    def explore(self, y: np.ndarray, r: np.ndarray, noise: bool = True) -> np.ndarray:
+        """Add exploration noise to the readout y (Y,) and remember (r, y_noisy, ybar).
+
+        ``noise=False`` (washout, testing) passes y through but keeps the filters and buffer
+        running, so learning can start without a transient. Returns a new array."""
+        c = self.config
+        if noise and c.exploration_sigma > 0.0:
+            self._nu = self.rng.normal(c.exploration_mu, c.exploration_sigma, self.n_outputs)
+            y_noisy = y + self._nu
+        else:
+            self._nu = np.zeros(self.n_outputs)
+            y_noisy = np.array(y, dtype=float)
+        self.ybar *= c.alpha
+        self.ybar += (1.0 - c.alpha) * y_noisy
+        k = self.n_pushed % self._len
+        self._r[k] = r
+        self._y[k] = y_noisy
+        self._ybar_buf[k] = self.ybar
+        self.n_pushed += 1
+        return y_noisy
+
+    def current_eta(self, eta: float | None = None, w_out: np.ndarray | None = None) -> np.ndarray:
+        """Per-channel learning rate after annealing and the weight-norm bound."""
+        c = self.config
+        base = c.eta if eta is None else eta
+        if c.anneal_steps is not None:
+            base = base / (1.0 + self.n_updates / c.anneal_steps)
+        etas = np.full(self.n_outputs, base, dtype=float)
+        if c.weight_norm_bound is not None and w_out is not None:
+            norms = np.linalg.norm(w_out, axis=1)
+            etas *= np.clip(1.0 - norms / c.weight_norm_bound, 0.0, 1.0)
+        return etas
+
+    def learn(self, reward: float | np.ndarray, w_out: np.ndarray, eta: float | None = None) -> (
+        np.ndarray
+    ):
+        """One EH update of ``w_out`` (Y x N, modified in place) from the reward P_t.
+
+        ``reward``: scalar (shared by all channels) or (Y,). ``eta``: the scheduled rate (``None``
+        = config.eta; 0 = clamped: filters still update, weights do not). The lagged entries are
+        those pushed T steps before the *next* push, i.e. the action whose consequence the
+        current observation shows. Returns the modulator M_t (Y,)."""
+        c = self.config
+        p = np.broadcast_to(np.asarray(reward, dtype=float), (self.n_outputs,))
+        self.modulator = (p > self.pbar).astype(float)
+        self.last_dw_norm = 0.0
+        usable = [k for k in self.lags if 1 <= k <= self.n_pushed]
+        if eta != 0.0 and usable and np.any(self.modulator):
+            etas = self.current_eta(eta, w_out) * self.modulator
+            dw = np.zeros_like(w_out)
+            for lag in usable:
+                j = (self.n_pushed - lag) % self._len
+                dy = self._y[j] - self._ybar_buf[j]
+                dw += np.outer(etas * dy, self._r[j])
+            dw /= len(usable)
+            w_out += dw
+            self.last_dw_norm = float(np.linalg.norm(dw))
+        if eta != 0.0:
+            self.n_updates += 1
+        self.pbar *= c.alpha
+        self.pbar += (1.0 - c.alpha) * p
+        return self.modulator
+
+    @property
+    def last_noise(self) -> np.ndarray:
+        """The exploration noise nu added at the last ``explore``."""
+        return self._nu

@@ -1,0 +1,120 @@
+"""A sensorimotor primitive: reservoir + exploratory Hebbian learner + schedule, one step per tick.
+
+This is the object a controller (``fly smp``) owns. Per control tick it receives the raw sensory
+inputs (hover: altitude, vertical velocity, vertical acceleration -- up positive) and the reward
+computed from the same observation, and returns the motor command(s):
+
+    command = clip(output_offset + y_noisy, output_min, output_max)
+
+The offset is the paper's one structural prior (a thrust offset bridging the dead band). The
+readout W_out starts at zero, so before learning the command is the offset alone.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .config import PrimitiveConfig, from_dict, to_dict
+from .hebbian import ExploratoryHebbian
+from .reservoir import Reservoir, read_metadata
+from .schedule import Phase, Schedule
+
+
+class SensorimotorPrimitive:
+    """Reservoir-based primitive learning online with EH (or flown frozen after loading).
+
+    ``rng`` is split into independent child generators for the reservoir (weights, state noise)
+    and the learner (exploration noise), so e.g. changing the exploration sigma does not change
+    the reservoir instance drawn for a seed."""
+
+    def __init__(
+        self,
+        config: PrimitiveConfig,
+        rng: np.random.Generator,
+        reservoir: Reservoir | None = None,
+    ) -> None:
+        self.config = config
+        res_rng, eh_rng = rng.spawn(2)
+        self.reservoir = reservoir if reservoir is not None else Reservoir(config.reservoir, res_rng)
+        if self.reservoir.config != config.reservoir:
+            raise ValueError("reservoir configuration differs from config.reservoir")
+        rc = config.reservoir
+        self.learner = ExploratoryHebbian(config.hebbian, rc.n_units, rc.n_outputs, eh_rng)
+        self.schedule = Schedule(config.schedule, config.hebbian)
+        self._in_scale = 1.0 / np.asarray(config.input_scales, dtype=float)
+        self._offset = np.asarray(config.output_offset, dtype=float)
+        self._lo = np.asarray(config.output_min, dtype=float)
+        self._hi = np.asarray(config.output_max, dtype=float)
+        self._u = np.zeros(rc.n_inputs)
+        self.step_count = 0
+        self.frozen = False
+        """If True: no learning and no exploration whatever the schedule says (fly a primitive)."""
+        self.last_readout = np.zeros(rc.n_outputs)
+        """Clean readout y of the last step."""
+        self.last_command = self._offset.copy()
+
+    @property
+    def phase(self) -> Phase:
+        return Phase.TESTING if self.frozen else self.schedule.phase(self.step_count)
+
+    @property
+    def W_out(self) -> np.ndarray:  # noqa: N802 - the paper's name
+        return self.reservoir.W_out
+
+    def step(self, inputs: np.ndarray, reward: float | np.ndarray | None = None) -> np.ndarray:
+        """One control tick. ``reward`` P_t is computed from the same observation as ``inputs``;
+        it credits the action sent T ticks ago. Returns the command (a new array)."""
+        t = self.step_count
+        eta = 0.0 if self.frozen else self.schedule.eta(t)
+        explore = (not self.frozen) and self.schedule.explore(t)
+        if reward is not None:
+            self.learner.learn(reward, self.reservoir.W_out, eta)
+        np.multiply(inputs, self._in_scale, out=self._u)
+        y = self.reservoir.step(self._u)
+        self.last_readout = y.copy()
+        y_noisy = self.learner.explore(y, self.reservoir.r, noise=explore)
+        self.reservoir.set_feedback(y_noisy)
+        self.last_command = np.clip(self._offset + y_noisy, self._lo, self._hi)
+        self.step_count += 1
+        return self.last_command.copy()
+
+    def freeze(self) -> None:
+        """Clamp learning and exploration for good (testing / flying a learned primitive)."""
+        self.frozen = True
+
+    # -- parameters as a flat vector (policy search) ---------------------------------------------
+
+    def get_params(self) -> np.ndarray:
+        return self.reservoir.W_out.ravel().copy()
+
+    def set_params(self, theta: np.ndarray) -> None:
+        self.reservoir.W_out[...] = np.asarray(theta, dtype=float).reshape(
+            self.reservoir.W_out.shape
+        )
+
+    # -- persistence ------------------------------------------------------------------------------
+
+    def save(self, path: str | os.PathLike[str], include_state: bool = False) -> Path:
+        """Weights + full primitive configuration in one ``.npz``. By default without the
+        reservoir state: a loaded primitive starts from rest and runs its washout."""
+        return self.reservoir.save(
+            path, include_state=include_state, metadata={"primitive": to_dict(self.config)}
+        )
+
+    @classmethod
+    def load(
+        cls, path: str | os.PathLike[str], rng: np.random.Generator, frozen: bool = True
+    ) -> SensorimotorPrimitive:
+        """Load a saved primitive; ``frozen=True`` (default) flies it without learning."""
+        meta = read_metadata(path)
+        if "primitive" not in meta:
+            raise ValueError(f"{path}: no primitive configuration stored (a bare reservoir?)")
+        config = from_dict(PrimitiveConfig, meta["primitive"])  # type: ignore[arg-type]
+        res_rng, _ = rng.spawn(2)
+        reservoir = Reservoir.load(path, res_rng)
+        prim = cls(config, rng, reservoir=reservoir)
+        prim.frozen = frozen
+        return prim

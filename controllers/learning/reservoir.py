@@ -1,0 +1,270 @@
+"""Leaky-integrator echo-state reservoir with linear readouts (paper section IV.B).
+
+    dx_t    = lambda W_res r_t + W_in u_t + W_f z_t + W_bias
+    x_{t+1} = (1 - tau) x_t + tau dx_t
+    r_{t+1} = tanh(x_{t+1}) + nu_state,      nu_state ~ U(-a, a)
+    y_{t+1} = W_out r_{t+1}
+
+z_t is the efference copy of the readout fed back into the reservoir. By default it is the clean
+readout y_t; a learner that adds exploration noise sets it to the *noisy* readout with
+``set_feedback`` (the authors' code feeds back z_noisy, so the reservoir "knows" what was sent).
+
+Why plain numpy and dense matrices: at N <= 100 a dense mat-vec is ~1 us, cheaper than any sparse
+format's overhead; the whole step is ~10 us (benchmarks/bench_reservoir.py). The hot path
+allocates nothing except the state-noise draw.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .config import ReservoirConfig, from_json, to_json
+
+FORMAT_VERSION = 1
+_WEIGHTS = ("W_res", "W_in", "W_f", "W_bias", "W_out")
+_STATE = ("x", "r", "z_fb")
+
+
+class ReservoirFileError(ValueError):
+    """A saved reservoir file is missing, malformed or inconsistent with its configuration."""
+
+
+def sparse_normal_matrix(n: int, p: float, rng: np.random.Generator) -> np.ndarray:
+    """N x N matrix with each entry nonzero with probability p, nonzero entries ~ N(0, 1)."""
+    mask = rng.random((n, n)) < p
+    values = rng.standard_normal((n, n))
+    return np.where(mask, values, 0.0)
+
+
+def spectral_radius(matrix: np.ndarray) -> float:
+    """Largest absolute eigenvalue."""
+    if matrix.size == 0:
+        return 0.0
+    return float(np.max(np.abs(np.linalg.eigvals(matrix))))
+
+
+def make_recurrent(
+    config: ReservoirConfig, rng: np.random.Generator, max_tries: int = 100
+) -> tuple[np.ndarray, float]:
+    """Draw the raw recurrent matrix W_res and its scale lambda.
+
+    ``scaling="paper"``: lambda = g / sqrt(pN) (the paper's formula: the circular-law estimate of
+    the spectral radius of a sparse N(0,1) matrix is sqrt(pN)).
+    ``scaling="spectral"``: lambda = g / rho(W_res) so that rho(lambda W_res) == g exactly (the
+    authors' code). A sparse draw at small N can be nilpotent (rho = 0, e.g. a feed-forward
+    graph); then it cannot be normalised and is redrawn from the same generator (deterministic).
+    """
+    n, p, g = config.n_units, config.connectivity, config.gain
+    for _ in range(max_tries):
+        w = sparse_normal_matrix(n, p, rng)
+        if config.scaling == "paper":
+            return w, g / np.sqrt(p * n)
+        rho = spectral_radius(w)
+        if rho > 1e-9:
+            return w, g / rho
+        if g == 0.0:
+            return w, 0.0
+    raise RuntimeError(f"could not draw a non-nilpotent {n}x{n} matrix with p={p}")
+
+
+class Reservoir:
+    """A leaky-integrator ESN with Y linear readouts W_out (Y x N), initially zero.
+
+    Build with ``Reservoir(config, rng)``; every random draw (weights and state noise) comes from
+    ``rng``, so the same seed gives bit-identical weights and trajectories.
+    """
+
+    def __init__(self, config: ReservoirConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.rng = rng
+        n, u, y = config.n_units, config.n_inputs, config.n_outputs
+        self.W_res, self.lam = make_recurrent(config, rng)
+        if config.input_distribution == "normal":
+            self.W_in = rng.normal(0.0, config.input_scale, (n, u))
+        else:
+            self.W_in = rng.uniform(-config.input_scale, config.input_scale, (n, u))
+        self.W_f = rng.uniform(-config.feedback_scale, config.feedback_scale, (n, y))
+        self.W_bias = config.bias_scale * rng.uniform(-1.0, 1.0, n)
+        self.W_out = np.zeros((y, n))
+        self.x = np.zeros(n)
+        self.r = np.zeros(n)
+        self.y = np.zeros(y)
+        self.z_fb = np.zeros(y)
+        self._prepare()
+
+    # -- hot path -----------------------------------------------------------------------------
+
+    def _prepare(self) -> None:
+        """Cache the scaled recurrent matrix and scratch buffers (call after changing weights)."""
+        c = self.config
+        self._A = np.ascontiguousarray(self.lam * self.W_res)
+        self._dx = np.empty(c.n_units)
+        self._tmp = np.empty(c.n_units)
+        self._noise = np.empty(c.n_units)
+        self._one_minus_tau = 1.0 - c.tau
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """Advance one step with input u (U,); returns the clean readout y = W_out r (Y,).
+
+        The returned array is the reservoir's own buffer (``self.y``), overwritten next step:
+        copy it if you keep it. After the step ``z_fb`` is reset to y; call ``set_feedback`` to
+        feed back something else (e.g. the noisy readout) on the next step.
+        """
+        c = self.config
+        dx = self._dx
+        np.dot(self._A, self.r, out=dx)
+        if c.n_inputs:
+            dx += np.dot(self.W_in, u, out=self._tmp)
+        dx += np.dot(self.W_f, self.z_fb, out=self._tmp)
+        dx += self.W_bias
+        x = self.x
+        x *= self._one_minus_tau
+        dx *= c.tau
+        x += dx
+        np.tanh(x, out=self.r)
+        if c.state_noise > 0.0:
+            noise = self.rng.random(out=self._noise)
+            noise -= 0.5
+            noise *= 2.0 * c.state_noise
+            self.r += noise
+        np.dot(self.W_out, self.r, out=self.y)
+        self.z_fb[:] = self.y
+        return self.y
+
+    def set_feedback(self, z: np.ndarray) -> None:
+        """What the readout feedback W_f z will see on the next step (the efference copy)."""
+        self.z_fb[:] = z
+
+    def run(self, inputs: np.ndarray) -> np.ndarray:
+        """Drive with a (T, U) input sequence, clean readout fed back; returns states r (T, N)."""
+        states = np.empty((len(inputs), self.config.n_units))
+        for t, u in enumerate(inputs):
+            self.step(u)
+            states[t] = self.r
+        return states
+
+    def run_teacher_forced(self, inputs: np.ndarray, teacher: np.ndarray) -> np.ndarray:
+        """Drive with inputs (T, U) while feeding back teacher outputs (T, Y) instead of the
+        readout (teacher forcing: the standard way to record states for regression of a readout
+        that is itself fed back). Row t of the result is r after step t, which saw teacher[t-1]."""
+        states = np.empty((len(inputs), self.config.n_units))
+        for t, u in enumerate(inputs):
+            self.step(u)
+            states[t] = self.r
+            self.set_feedback(teacher[t])
+        return states
+
+    # -- state ----------------------------------------------------------------------------------
+
+    def reset_state(self, x0: np.ndarray | None = None) -> None:
+        """Zero (or set) the internal state; weights are untouched."""
+        self.x[:] = 0.0 if x0 is None else x0
+        self.r[:] = np.tanh(self.x)
+        self.y[:] = 0.0
+        self.z_fb[:] = 0.0
+
+    @property
+    def effective_recurrent(self) -> np.ndarray:
+        """lambda W_res, the matrix actually applied to r."""
+        return self._A
+
+    @property
+    def spectral_radius(self) -> float:
+        """Measured spectral radius of lambda W_res."""
+        return spectral_radius(self._A)
+
+    # -- persistence ----------------------------------------------------------------------------
+
+    def save(
+        self,
+        path: str | os.PathLike[str],
+        include_state: bool = True,
+        metadata: dict[str, object] | None = None,
+    ) -> Path:
+        """Write weights, lambda, configuration (JSON) and optionally the state to a ``.npz``.
+
+        ``metadata`` (JSON-serialisable) is stored alongside, e.g. the enclosing primitive's
+        configuration; read it back with ``read_metadata``. The generator is not saved: a loaded
+        reservoir gets a fresh one (its state noise is a new draw, its weights are bit-identical).
+        """
+        path = Path(path)
+        arrays: dict[str, np.ndarray] = {name: getattr(self, name) for name in _WEIGHTS}
+        arrays["lam"] = np.array(self.lam)
+        if include_state:
+            arrays.update({name: getattr(self, name) for name in _STATE})
+        arrays["config_json"] = np.array(to_json(self.config))
+        arrays["format_version"] = np.array(FORMAT_VERSION)
+        arrays["metadata_json"] = np.array(json.dumps(metadata or {}, sort_keys=True))
+        with open(path, "wb") as f:  # np.savez would append ".npz" to other suffixes
+            np.savez(f, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], rng: np.random.Generator) -> Reservoir:
+        """Read a file written by ``save``; validates keys, version, config and every shape."""
+        path = Path(path)
+        try:
+            data = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise
+        except Exception as exc:
+            raise ReservoirFileError(f"{path}: not a readable .npz file ({exc})") from exc
+        with data:
+            files = set(data.files)
+            required = {*_WEIGHTS, "lam", "config_json", "format_version"}
+            missing = sorted(required - files)
+            if missing:
+                raise ReservoirFileError(f"{path}: missing array(s) {missing}")
+            version = int(data["format_version"])
+            if version != FORMAT_VERSION:
+                raise ReservoirFileError(
+                    f"{path}: format version {version}, this code reads {FORMAT_VERSION}"
+                )
+            try:
+                config = from_json(ReservoirConfig, str(data["config_json"]))
+            except (ValueError, TypeError, json.JSONDecodeError) as exc:
+                raise ReservoirFileError(f"{path}: bad configuration: {exc}") from exc
+            known = {*_WEIGHTS, *_STATE, "lam"}
+            arrays = {name: np.array(data[name], dtype=float) for name in files & known}
+        n, u, y = config.n_units, config.n_inputs, config.n_outputs
+        shapes = {
+            "W_res": (n, n), "W_in": (n, u), "W_f": (n, y), "W_bias": (n,), "W_out": (y, n),
+            "lam": (), "x": (n,), "r": (n,), "z_fb": (y,),
+        }
+        for name, shape in shapes.items():
+            if name in arrays and arrays[name].shape != shape:
+                raise ReservoirFileError(
+                    f"{path}: {name} has shape {arrays[name].shape}, config "
+                    f"(N={n}, U={u}, Y={y}) needs {shape}"
+                )
+            if name in arrays and not np.all(np.isfinite(arrays[name])):
+                raise ReservoirFileError(f"{path}: {name} contains non-finite values")
+        self = cls.__new__(cls)
+        self.config = config
+        self.rng = rng
+        for name in _WEIGHTS:
+            setattr(self, name, arrays[name])
+        self.lam = float(arrays["lam"])
+        self.x = arrays.get("x", np.zeros(n))
+        self.r = arrays.get("r", np.tanh(self.x))
+        self.z_fb = arrays.get("z_fb", np.zeros(y))
+        self.y = self.W_out @ self.r
+        self._prepare()
+        return self
+
+
+def read_metadata(path: str | os.PathLike[str]) -> dict[str, object]:
+    """The ``metadata`` dict stored by ``Reservoir.save`` (empty if none)."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as data:
+            if "metadata_json" not in data.files:
+                return {}
+            return json.loads(str(data["metadata_json"]))
+    except FileNotFoundError:
+        raise
+    except Exception as exc:
+        raise ReservoirFileError(f"{path}: cannot read metadata ({exc})") from exc

@@ -1,0 +1,58 @@
+"""Phases of a bootstrap run and the learning rate over time (paper V.A).
+
+washout (300 steps: reservoir runs, readout applied, no exploration, no learning) ->
+learning (~547 s, exploration on, eta constant or annealed by the learner) ->
+testing (eta = 0, "learning clamped"; exploration off by default).
+"""
+
+from __future__ import annotations
+
+import enum
+
+from .config import HebbianConfig, ScheduleConfig
+
+
+class Phase(enum.Enum):
+    WASHOUT = "washout"
+    LEARNING = "learning"
+    TESTING = "testing"
+    DONE = "done"
+
+
+class Schedule:
+    """Maps a control-step index to a phase, an exploration switch and a learning rate."""
+
+    def __init__(self, config: ScheduleConfig, hebbian: HebbianConfig | None = None) -> None:
+        self.config = config
+        self.hebbian = hebbian or HebbianConfig()
+        self.learn_start = config.washout_steps
+        self.test_start = config.washout_steps + config.learning_steps
+        testing = config.testing_steps
+        self.end = None if testing is None else self.test_start + testing
+
+    def phase(self, step: int) -> Phase:
+        if step < self.learn_start:
+            return Phase.WASHOUT
+        if step < self.test_start:
+            return Phase.LEARNING
+        if self.end is None or step < self.end:
+            return Phase.TESTING
+        return Phase.DONE
+
+    def explore(self, step: int) -> bool:
+        """Is exploration noise added to the readout at this step?"""
+        phase = self.phase(step)
+        if phase is Phase.LEARNING:
+            return True
+        if phase is Phase.WASHOUT:
+            return self.config.explore_in_washout
+        return self.config.explore_in_testing
+
+    def eta(self, step: int) -> float:
+        """The base learning rate eta_0 during learning, 0 (clamped) otherwise. Annealing
+        (eta_0 / (1 + t/anneal)) and the weight-norm bound are applied by the learner, which
+        counts its own learning steps t, so there is one time base for them."""
+        return self.hebbian.eta if self.phase(step) is Phase.LEARNING else 0.0
+
+    def time_s(self, step: int) -> float:
+        return step / self.config.control_hz
