@@ -128,6 +128,8 @@ class VehicleConfig:
     speed: float = 1.0
     physics_hz: float = 360.0
     control_hz: float = 36.0
+    noise_free: bool = False
+    params: Mapping[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -417,8 +419,28 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
     veh_raw = v.table(
         data.get("vehicle", {}),
         ("vehicle",),
-        ("aircraft", "clock", "speed", "physics_hz", "control_hz"),
+        ("aircraft", "clock", "speed", "physics_hz", "control_hz", "noise_free", "params"),
     )
+    noise_free = veh_raw.get("noise_free", False)
+    if not isinstance(noise_free, bool):
+        raise v.error(
+            ("vehicle", "noise_free"), f"expected true or false, got {_describe(noise_free)}"
+        )
+    vparams: dict[str, float] = {}
+    raw_params = veh_raw.get("params", {})
+    if not isinstance(raw_params, dict):
+        raise v.error(
+            ("vehicle", "params"),
+            "expected a table of PX4 parameters, e.g. params = { COM_OBL_RC_ACT = 4 }, "
+            f"got {_describe(raw_params)}",
+        )
+    for pname, pval in raw_params.items():
+        if not re.fullmatch(r"[A-Z][A-Z0-9_]{0,15}", pname):
+            raise v.error(
+                ("vehicle", "params", pname),
+                "expected an upper-case PX4 parameter name of at most 16 characters",
+            )
+        vparams[pname] = v.number(pval, ("vehicle", "params", pname))
     defaults = VehicleConfig()
     clock = v.string(veh_raw.get("clock", defaults.clock), ("vehicle", "clock"), choices=CLOCKS)
     if "speed" in veh_raw and clock != "realtime":
@@ -453,6 +475,8 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
             min=0.1,
             max=1000,
         ),
+        noise_free=noise_free,
+        params=vparams,
     )
     ratio = vehicle.physics_hz / vehicle.control_hz
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:

@@ -1,0 +1,187 @@
+"""``sitl run SCENARIO``: run a scenario with the vehicle and the controller, record, judge.
+
+Exit status: 0 every criterion passed, 1 a criterion failed or a process failed, 2 a usage or
+scenario error (one line on stderr, no traceback).
+
+``harness.cli`` wires it with :func:`add_run_parser` / :func:`run_command`; it also runs on its own
+as ``python -m harness.runner.cli SCENARIO``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from datetime import datetime
+from pathlib import Path
+
+from harness.runner.launcher import LaunchError, ProgressHook, RunPaths, launch
+from harness.runner.plots import write_plots
+from harness.runner.recording import build_summary, evaluate, now_utc, write_summary
+from harness.scenario.errors import ScenarioError
+from harness.scenario.schema import Scenario, load_scenario, override
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**63), got {text}")
+    return value
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    p.add_argument("scenario", type=Path, metavar="SCENARIO", help="scenario TOML file")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="output directory (default: runs/<scenario-name>-<UTC timestamp>/)",
+    )
+    p.add_argument("--seed", type=_seed, metavar="N", help="override the scenario's seed")
+    p.add_argument("--no-plots", action="store_true", help="do not write plots/*.png")
+    p.add_argument(
+        "--timeout",
+        type=_positive,
+        metavar="WALL_S",
+        help="wall-clock limit for the run [s] (default: scenario timeout_wall_s, else "
+        "60 + duration in lockstep, 60 + 1.5 x duration / speed in realtime)",
+    )
+    p.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (sim time, real-time factor)"
+    )
+    p.set_defaults(func=run_command)
+    return p
+
+
+def add_run_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add ``run`` to the ``sitl`` sub-commands (``args.func`` is :func:`run_command`)."""
+    p = subparsers.add_parser(
+        "run",
+        help="run a scenario: vehicle + controller, record, plot, check pass criteria",
+        description=(
+            "Run a scenario file: start the controller, then the vehicle, connected over MAVLink "
+            "on a free local UDP port; record truth.csv, controller.csv, vehicle.tlog, "
+            "plots/*.png and summary.json in DIR. Exit 0 if every criterion passes, 1 if one "
+            "fails or a process fails, 2 for a usage or scenario error. Format: docs/scenarios.md"
+        ),
+    )
+    return configure_parser(p)
+
+
+def default_out_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = root / f"{scenario.name}-{stamp}"
+    out, n = base, 1
+    while out.exists():
+        out = base.with_name(f"{base.name}-{n}")
+        n += 1
+    return out
+
+
+def _err(message: str) -> None:
+    print(f"sitl run: error: {' '.join(message.split())}", file=sys.stderr)
+
+
+def run_command(args: argparse.Namespace, on_progress: ProgressHook | None = None) -> int:
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        _err(exc.one_line())
+        return EXIT_USAGE
+    seed = scenario.seed if getattr(args, "seed", None) is None else args.seed
+    if seed != scenario.seed:
+        scenario = override(scenario, seed=seed)
+    out = args.out if getattr(args, "out", None) is not None else default_out_dir(scenario)
+    if out.exists() and not out.is_dir():
+        _err(f"--out {out}: exists and is not a directory")
+        return EXIT_USAGE
+    if out.is_dir() and (out / "summary.json").exists():
+        # a fresh run must not mix with the artefacts of an older one
+        for stale in ("summary.json", "truth.csv", "controller.csv", "vehicle.tlog"):
+            (out / stale).unlink(missing_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _err(f"--out {out}: {exc.strerror or exc}")
+        return EXIT_USAGE
+    paths = RunPaths(out)
+    started = now_utc()
+    quiet = getattr(args, "no_progress", False)
+    try:
+        result = launch(
+            scenario,
+            paths,
+            seed=seed,
+            timeout_wall_s=getattr(args, "timeout", None),
+            progress=not quiet,
+            on_progress=on_progress,
+        )
+    except LaunchError as exc:
+        _err(str(exc))
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return 130
+    evaluation = evaluate(scenario, paths)
+    plots: list[Path] = []
+    if not getattr(args, "no_plots", False) and evaluation.data is not None:
+        try:
+            events = [e.to_json() for e in scenario.events]
+            plots = write_plots(evaluation.data, paths.plots_dir, events, title=scenario.name)
+        except Exception as exc:  # plots are a convenience, never a failure
+            print(f"sitl run: warning: plots not written: {exc}", file=sys.stderr)
+    summary = build_summary(scenario, seed, paths, result, evaluation, plots, started)
+    write_summary(paths, summary)
+    _report(summary, paths)
+    return EXIT_OK if summary["passed"] else EXIT_FAILED
+
+
+def _report(summary: dict, paths: RunPaths) -> None:
+    w = sys.stderr
+    for c in summary["criteria"]:
+        value = c["value"]
+        shown = (
+            str(value).lower()
+            if isinstance(value, bool)
+            else (f"{value:.4g}" if value is not None else "n/a")
+        )
+        extra = f" ({c['reason']})" if c.get("reason") else ""
+        print(f"  {c['verdict'].upper():4}  {c['expr']}   [value {shown}]{extra}", file=w)
+    for failure in summary["failures"]:
+        if not failure.startswith("criterion failed"):
+            print(f"  FAIL  {failure}", file=w)
+    rtf = summary.get("realtime_factor")
+    verdict = "PASSED" if summary["passed"] else "FAILED"
+    print(
+        f"sitl run: {summary['scenario']['name']} {verdict}: {summary['sim_time_s']:.1f} s sim in "
+        f"{summary['wall_time_s']:.1f} s wall"
+        + (f" ({rtf:.0f}x real time)" if rtf else "")
+        + f"; results in {paths.out_dir}",
+        file=w,
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = configure_parser(
+        argparse.ArgumentParser(prog="sitl run", description="run a scenario (see sitl run -h)")
+    )
+    args = parser.parse_args(argv)
+    return run_command(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,448 @@
+"""Start the controller and the vehicle as two processes, watch them, stop them.
+
+The controller is started first (it binds ``udpin://127.0.0.1:PORT``), then the vehicle
+(``udpout://`` to that port). The vehicle ends the run by exiting after ``--duration`` sim
+seconds; the controller is then stopped (SIGINT, then SIGTERM, then SIGKILL, with grace).
+Timeline events handled by the runner (``controller_kill``, ``controller_stop``) fire when the
+vehicle's ``progress t_s=...`` lines reach their time.
+
+This module never imports the controller package: it runs ``python -m controllers.cli``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import queue
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from harness.scenario.schema import Event, Scenario
+
+PROGRESS_RE = re.compile(r"^progress t_s=([-+0-9.eE]+) rtf=([-+0-9.eEinfa]+)\s*$")
+SIGNALS = {"KILL": signal.SIGKILL, "TERM": signal.SIGTERM, "INT": signal.SIGINT}
+
+
+@dataclass(frozen=True)
+class RunPaths:
+    out_dir: Path
+
+    @property
+    def truth_csv(self) -> Path:
+        return self.out_dir / "truth.csv"
+
+    @property
+    def controller_csv(self) -> Path:
+        return self.out_dir / "controller.csv"
+
+    @property
+    def tlog(self) -> Path:
+        return self.out_dir / "vehicle.tlog"
+
+    @property
+    def vehicle_log(self) -> Path:
+        return self.out_dir / "vehicle.log"
+
+    @property
+    def controller_log(self) -> Path:
+        return self.out_dir / "controller.log"
+
+    @property
+    def setpoints_json(self) -> Path:
+        return self.out_dir / "setpoints.json"
+
+    @property
+    def summary_json(self) -> Path:
+        return self.out_dir / "summary.json"
+
+    @property
+    def plots_dir(self) -> Path:
+        return self.out_dir / "plots"
+
+
+@dataclass
+class ProcessOutcome:
+    name: str
+    argv: list[str]
+    pid: int | None = None
+    returncode: int | None = None
+    stopped_by: str | None = None  # None (exited by itself), "runner", "event", "timeout"
+    failed: bool = False
+    note: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "argv": self.argv,
+            "pid": self.pid,
+            "exit_code": self.returncode,
+            "stopped_by": self.stopped_by,
+            "failed": self.failed,
+            **({"note": self.note} if self.note else {}),
+        }
+
+
+@dataclass
+class LaunchResult:
+    controller: ProcessOutcome
+    vehicle: ProcessOutcome
+    port: int
+    wall_time_s: float = 0.0
+    sim_time_s: float = 0.0
+    vehicle_rtf: float | None = None
+    timed_out: bool = False
+    fired_events: list[dict[str, Any]] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+
+class LaunchError(Exception):
+    """The run could not be started (e.g. the controller never bound its port)."""
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port nobody uses right now (the controller binds it a moment later)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def udp_port_bound(port: int, host: str = "127.0.0.1") -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind((host, port))
+        except OSError:
+            return True
+        return False
+
+
+def controller_argv(
+    scenario: Scenario, port: int, paths: RunPaths, python: str = sys.executable
+) -> list[str]:
+    """The controller command line: ``fly ...`` becomes ``python -m controllers.cli ...``."""
+    cmd = list(scenario.controller.command)
+    if cmd[0] == "fly":
+        cmd = [python, "-m", "controllers.cli", *cmd[1:]]
+    cmd += [
+        "--connect", f"udpin://127.0.0.1:{port}",
+        "--log", str(paths.controller_csv),
+        # the vehicle ends the run; the controller must not land before it does
+        "--duration", f"{scenario.duration_s + 5.0:g}",
+    ]  # fmt: skip
+    if scenario.controller.schedule_flag:
+        cmd += [scenario.controller.schedule_flag, str(paths.setpoints_json)]
+    return cmd
+
+
+def vehicle_argv(
+    scenario: Scenario, port: int, paths: RunPaths, seed: int, python: str = sys.executable
+) -> list[str]:
+    v = scenario.vehicle
+    cmd = [
+        python, "-m", "harness.cli", "vehicle",
+        "--aircraft", v.aircraft,
+        "--clock", v.clock,
+        "--seed", str(seed),
+        "--physics-hz", f"{v.physics_hz:g}",
+        "--control-hz", f"{v.control_hz:g}",
+        "--mavlink", f"udpout://127.0.0.1:{port}",
+        "--duration", f"{scenario.duration_s:g}",
+        "--truth-csv", str(paths.truth_csv),
+        "--tlog", str(paths.tlog),
+        "--progress",
+    ]  # fmt: skip
+    if v.clock == "lockstep":
+        # hold tick 0 for the controller (deterministic from the start); free-running phases
+        # (controller lost) as fast as possible
+        cmd += ["--lockstep-start", "wait", "--speed", "0"]
+    else:
+        cmd += ["--speed", f"{v.speed:g}"]
+    if v.noise_free:
+        cmd.append("--noise-free")
+    for name, value in v.params.items():
+        cmd += ["--param", f"{name}={value:g}"]
+    if any(e.handled_by == "vehicle" for e in scenario.events) and scenario.path is not None:
+        cmd += ["--scenario", str(scenario.path)]
+    return cmd
+
+
+def default_timeout_s(scenario: Scenario) -> float:
+    if scenario.timeout_wall_s is not None:
+        return scenario.timeout_wall_s
+    if scenario.vehicle.clock == "lockstep":
+        return 60.0 + scenario.duration_s
+    return 60.0 + 1.5 * scenario.duration_s / scenario.vehicle.speed
+
+
+def _child_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONUNBUFFERED"] = "1"
+    # make `-m harness.cli` / `-m controllers.cli` importable from a source checkout too
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+def _stop(proc: subprocess.Popen, grace_s: float) -> str | None:
+    """SIGINT, then SIGTERM, then SIGKILL; returns the last signal needed (None if it exited)."""
+    if proc.poll() is not None:
+        return None
+    used = None
+    for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0), (signal.SIGKILL, 5.0)):
+        try:
+            proc.send_signal(signal.SIGCONT)  # a stopped process cannot handle anything else
+            proc.send_signal(sig)
+        except ProcessLookupError:
+            return used
+        used = sig.name
+        try:
+            proc.wait(wait_s)
+            return used
+        except subprocess.TimeoutExpired:
+            continue
+    return used
+
+
+class _Reader(threading.Thread):
+    """Reads the vehicle's stdout: progress lines into a queue, everything into the log."""
+
+    def __init__(self, stream: IO[str], log: IO[str], out: queue.Queue) -> None:
+        super().__init__(daemon=True)
+        self.stream, self.log, self.out = stream, log, out
+
+    def run(self) -> None:
+        for line in self.stream:
+            m = PROGRESS_RE.match(line)
+            if m:
+                with contextlib.suppress(ValueError):
+                    self.out.put((float(m.group(1)), float(m.group(2))))
+            self.log.write(line)
+        self.log.flush()
+
+
+ProgressHook = Callable[[float, "RunHandles"], None]
+
+
+@dataclass
+class RunHandles:
+    """What a progress hook may touch (tests use it to kill the controller mid-flight)."""
+
+    controller: subprocess.Popen
+    vehicle: subprocess.Popen
+    paths: RunPaths
+
+
+def launch(
+    scenario: Scenario,
+    paths: RunPaths,
+    *,
+    seed: int,
+    timeout_wall_s: float | None = None,
+    progress: bool = True,
+    on_progress: ProgressHook | None = None,
+    python: str = sys.executable,
+    bind_timeout_s: float = 30.0,
+    stop_grace_s: float = 3.0,
+) -> LaunchResult:
+    """Run both processes to completion; never raises for process failures (see ``failures``)."""
+    paths.out_dir.mkdir(parents=True, exist_ok=True)
+    if scenario.controller.schedule_flag:
+        paths.setpoints_json.write_text(
+            json.dumps({"setpoints": scenario.setpoints.to_json()}, indent=2) + "\n"
+        )
+    timeout = default_timeout_s(scenario) if timeout_wall_s is None else timeout_wall_s
+    env = _child_env()
+    port = free_udp_port()
+    ctl = ProcessOutcome("controller", controller_argv(scenario, port, paths, python))
+    veh = ProcessOutcome("vehicle", vehicle_argv(scenario, port, paths, seed, python))
+    result = LaunchResult(ctl, veh, port)
+    wall_start = time.perf_counter()
+
+    ctl_log = open(paths.controller_log, "w", encoding="utf-8")  # noqa: SIM115
+    veh_log = open(paths.vehicle_log, "w", encoding="utf-8", buffering=1)  # noqa: SIM115
+    cproc: subprocess.Popen | None = None
+    vproc: subprocess.Popen | None = None
+    bar = None
+    try:
+        try:
+            cproc = subprocess.Popen(
+                ctl.argv, stdout=ctl_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                env=env, start_new_session=True,
+            )  # fmt: skip
+        except OSError as exc:
+            raise LaunchError(f"cannot start the controller {ctl.argv[0]}: {exc}") from None
+        ctl.pid = cproc.pid
+        deadline = time.monotonic() + bind_timeout_s
+        while not udp_port_bound(port):
+            if cproc.poll() is not None:
+                ctl.returncode = cproc.returncode
+                ctl.failed = True
+                ctl.note = "exited before binding its MAVLink port"
+                result.failures.append(
+                    f"controller exited with code {cproc.returncode} before it listened on "
+                    f"udp port {port} (see {paths.controller_log})"
+                )
+                return result
+            if time.monotonic() > deadline:
+                _stop(cproc, 1.0)
+                ctl.returncode, ctl.stopped_by, ctl.failed = cproc.returncode, "timeout", True
+                result.failures.append(
+                    f"controller did not bind udp port {port} within {bind_timeout_s:g} s"
+                )
+                return result
+            time.sleep(0.01)
+
+        try:
+            vproc = subprocess.Popen(
+                veh.argv, stdout=subprocess.PIPE, stderr=veh_log, stdin=subprocess.DEVNULL,
+                env=env, text=True, bufsize=1, start_new_session=True,
+            )  # fmt: skip
+        except OSError as exc:
+            raise LaunchError(f"cannot start the vehicle: {exc}") from None
+        veh.pid = vproc.pid
+        assert vproc.stdout is not None
+        progress_q: queue.Queue = queue.Queue()
+        reader = _Reader(vproc.stdout, veh_log, progress_q)
+        reader.start()
+
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(
+                total=round(scenario.duration_s, 3), unit="sim s", file=sys.stderr,
+                desc=scenario.name, dynamic_ncols=True,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} sim s "
+                           "[{elapsed}{postfix}]",
+            )  # fmt: skip
+        handles = RunHandles(cproc, vproc, paths)
+        pending: list[tuple[float, str, Event]] = []
+        for e in scenario.events:
+            if e.handled_by == "runner":
+                pending.append((e.t_s, "start", e))
+                if e.end_s > e.t_s:
+                    pending.append((e.end_s, "end", e))
+        pending.sort(key=lambda x: x[0])
+        controller_event_exit = False
+        controller_exit_noted = False
+
+        while True:
+            try:
+                t_s, rtf = progress_q.get(timeout=0.05)
+            except queue.Empty:
+                t_s = None
+            if t_s is not None:
+                result.sim_time_s, result.vehicle_rtf = t_s, rtf
+                if bar is not None:
+                    bar.n = min(t_s, bar.total)
+                    bar.set_postfix_str(f"rtf={rtf:.0f}x", refresh=False)
+                    bar.refresh()
+                while pending and pending[0][0] <= t_s + 1e-9:
+                    _, phase, ev = pending.pop(0)
+                    controller_event_exit |= _fire(ev, phase, cproc, t_s, result)
+                if on_progress is not None:
+                    on_progress(t_s, handles)
+            if cproc.poll() is not None and not controller_exit_noted:
+                controller_exit_noted = True
+                ctl.returncode = cproc.returncode
+                if controller_event_exit:
+                    ctl.stopped_by = "event"
+                elif cproc.returncode != 0:
+                    ctl.failed = True
+                    how = _describe_exit(cproc.returncode)
+                    ctl.note = f"{how} at about t={result.sim_time_s:.1f} s sim"
+                    result.failures.append(
+                        f"controller {how} mid-run at about t={result.sim_time_s:.1f} s sim "
+                        f"(see {paths.controller_log})"
+                    )
+            if vproc.poll() is not None and progress_q.empty():
+                break
+            if time.perf_counter() - wall_start > timeout:
+                result.timed_out = True
+                result.failures.append(
+                    f"wall-clock timeout: the run took longer than {timeout:g} s (reached "
+                    f"t={result.sim_time_s:.1f} of {scenario.duration_s:g} s sim)"
+                )
+                veh.stopped_by = "timeout"
+                _stop(vproc, stop_grace_s)
+                break
+        reader.join(5.0)
+        veh.returncode = vproc.returncode
+        if veh.returncode != 0 and not result.timed_out:
+            veh.failed = True
+            veh.note = _describe_exit(veh.returncode)
+            result.failures.append(f"vehicle {veh.note} (see {paths.vehicle_log})")
+        elif result.timed_out:
+            veh.failed = True
+        if cproc.poll() is None:
+            ctl.stopped_by = "timeout" if result.timed_out else "runner"
+            last = _stop(cproc, stop_grace_s)
+            ctl.returncode = cproc.returncode
+            if last in ("SIGTERM", "SIGKILL"):
+                ctl.note = f"did not exit on SIGINT within {stop_grace_s:g} s; needed {last}"
+        elif ctl.returncode is None:
+            ctl.returncode = cproc.returncode
+            if ctl.returncode != 0 and not controller_event_exit:
+                ctl.failed = True
+                ctl.note = f"{_describe_exit(ctl.returncode)} after the vehicle stopped"
+                result.failures.append(f"controller {ctl.note} (see {paths.controller_log})")
+        if bar is not None and not result.timed_out and veh.returncode == 0:
+            bar.n = bar.total
+            bar.refresh()
+    except KeyboardInterrupt:
+        result.failures.append("interrupted (Ctrl-C)")
+        for proc, out in ((vproc, veh), (cproc, ctl)):
+            if proc is not None:
+                _stop(proc, stop_grace_s)
+                out.returncode, out.stopped_by = proc.returncode, "runner"
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        for proc in (vproc, cproc):
+            if proc is not None and proc.poll() is None:
+                _stop(proc, 1.0)
+        ctl_log.close()
+        veh_log.close()
+        result.wall_time_s = time.perf_counter() - wall_start
+    return result
+
+
+def _describe_exit(code: int | None) -> str:
+    if code is None:
+        return "did not exit"
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"was killed by {name}"
+    return f"exited with code {code}"
+
+
+def _fire(ev: Event, phase: str, proc: subprocess.Popen, t_s: float, result: LaunchResult) -> bool:
+    """Execute a runner event; returns True if it is expected to end the controller."""
+    record = {"index": ev.index, "type": ev.type, "phase": phase, "t_s": ev.t_s if phase ==
+              "start" else ev.end_s, "fired_at_s": t_s, "label": ev.label}  # fmt: skip
+    ends = False
+    try:
+        if ev.type == "controller_kill":
+            proc.send_signal(SIGNALS[ev.params.get("signal", "KILL")])
+            ends = True
+        elif ev.type == "controller_stop":
+            proc.send_signal(signal.SIGSTOP if phase == "start" else signal.SIGCONT)
+    except ProcessLookupError:
+        record["note"] = "controller already gone"
+    result.fired_events.append(record)
+    return ends
