@@ -1,0 +1,77 @@
+"""Open a pymavlink connection from a MAVSDK-style URL, MAVLink 2, optionally signed.
+
+pymavlink chooses the wire protocol from the ``MAVLINK20`` environment variable when ``mavutil``
+is first imported, so this module sets it before importing: signing needs MAVLink 2.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil
+
+from .urls import LinkUrl, parse_url
+
+mavlink = mavutil.mavlink
+
+#: Our identity on the link: MAVLink system 255 is the conventional GCS/companion id outside the
+#: vehicle's own system; component 191 = MAV_COMP_ID_ONBOARD_COMPUTER.
+DEFAULT_SOURCE_SYSTEM = 255
+DEFAULT_SOURCE_COMPONENT = 191
+
+
+class LinkOpenError(RuntimeError):
+    """The transport could not be opened (port in use, no such device, connection refused)."""
+
+
+def _accept_unsigned(_mav, _msg_id) -> bool:
+    # Outgoing traffic is signed (authenticates our commands to the vehicle). Incoming telemetry is
+    # accepted signed (verified) or unsigned, because many autopilots only check, never sign.
+    return True
+
+
+def open_connection(
+    url: str | LinkUrl,
+    source_system: int = DEFAULT_SOURCE_SYSTEM,
+    source_component: int = DEFAULT_SOURCE_COMPONENT,
+    signing_key: bytes | None = None,
+    signing_link_id: int = 0,
+):
+    """Open the link; return the ``mavutil`` connection object (non-blocking reads).
+
+    With ``signing_key`` every outgoing message is signed (MAVLink 2 signing, timestamps from the
+    wall clock as the signing spec requires); incoming messages are verified when signed.
+    """
+    link = url if isinstance(url, LinkUrl) else parse_url(url)
+    kwargs = {"source_system": source_system, "source_component": source_component}
+    if link.scheme == "serial":
+        try:
+            import serial  # noqa: F401
+        except ImportError:
+            msg = f"{link}: serial links need pyserial (pip install pyserial)"
+            raise LinkOpenError(msg) from None
+        kwargs["baud"] = link.baud
+    if link.scheme == "tcpout":
+        kwargs["retries"] = 1
+    try:
+        conn = mavutil.mavlink_connection(link.mavutil_device, autoreconnect=False, **kwargs)
+    except OSError as exc:
+        raise LinkOpenError(f"{link}: cannot open ({exc.strerror or exc})") from None
+    except Exception as exc:  # pymavlink raises bare exceptions for refused TCP, bad serial ...
+        raise LinkOpenError(f"{link}: cannot open ({exc})") from None
+    if conn.WIRE_PROTOCOL_VERSION != "2.0":
+        raise LinkOpenError(
+            "pymavlink was imported in MAVLink 1 mode before controllers.link; set MAVLINK20=1"
+        )
+    conn.robust_parsing = True
+    conn.mav.robust_parsing = True
+    if signing_key is not None:
+        conn.setup_signing(
+            signing_key,
+            sign_outgoing=True,
+            allow_unsigned_callback=_accept_unsigned,
+            link_id=signing_link_id,
+        )
+    return conn

@@ -1,0 +1,706 @@
+"""The flight session: connect, wait for the autopilot, then one controller step per state sample.
+
+Life of a session (phases, see :class:`Phase`)::
+
+    CONNECTING  wait (wall clock) for a HEARTBEAT of an autopilot (component 1)
+    STARTING    first LOCAL_POSITION_NED seen: request streams (SET_MESSAGE_INTERVAL), wait for
+                EXTENDED_SYS_STATE + SYS_STATUS; arming gate (on ground, pre-arm checks pass)
+    ARMING      ARM sent, idle setpoints streaming
+    OFFBOARD    setpoints have flowed: request the attitude-control mode (PX4 OFFBOARD)
+    FLYING      the policy drives; safety limits enforced; ends on --duration (vehicle time),
+                Ctrl-C/SIGTERM, controller error, envelope violation, or external mode change
+    LANDING     LAND (flavour-specific list of commands), wait for ON_GROUND
+    DISARMING   DISARM until the heartbeat says disarmed
+    DONE
+
+**Vehicle time only.** Each *new* LOCAL_POSITION_NED (its ``time_boot_ms``) is one step: the
+estimate is built from the latest of every other message, the phase logic runs, due commands
+(new ones and retries, counted in vehicle time by :class:`CommandManager`) are sent, then exactly
+one SET_ATTITUDE_TARGET whose ``time_boot_ms`` echoes the sample. ACKs are handled as they arrive.
+Setpoints keep flowing in every phase — outside OFFBOARD the autopilot ignores them, and in
+lockstep they are the reply the simulated vehicle waits for.
+
+The only wall-clock timeouts are the ones that cannot be measured in vehicle time because vehicle
+time has stopped arriving: waiting for the first HEARTBEAT / first sample, and link loss (no
+HEARTBEAT for ``link_timeout_s`` of wall time; a HEARTBEAT gap of the same length in vehicle time,
+while samples still flow, counts as link loss too).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import select
+import signal
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from enum import Enum
+
+from ..frames import euler_to_quat
+from ..log import CsvLog
+from ..policies.base import AttitudeThrust, Policy
+from .commands import CommandManager, CommandState, PendingCommand
+from .connection import (
+    DEFAULT_SOURCE_COMPONENT,
+    DEFAULT_SOURCE_SYSTEM,
+    LinkOpenError,
+    mavlink,
+    open_connection,
+)
+from .estimate import Estimate, EstimateBuilder
+from .flavor import AutopilotFlavor, CommandSpec, UnsupportedAutopilotError, flavor_for, interval_us
+from .safety import SafetyLimits, SafetyMonitor, prearm_ok
+from .urls import DEFAULT_URL, parse_url
+
+TYPE_MASK_ATTITUDE_THRUST = 0x07  # ignore body roll/pitch/yaw rates: quaternion + thrust
+LANDED_NAMES = {0: "UNDEFINED", 1: "ON_GROUND", 2: "IN_AIR", 3: "TAKEOFF", 4: "LANDING"}
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class Phase(Enum):
+    CONNECTING = "connecting"
+    STARTING = "starting"
+    ARMING = "arming"
+    OFFBOARD = "offboard"
+    FLYING = "flying"
+    LANDING = "landing"
+    DISARMING = "disarming"
+    DONE = "done"
+
+
+@dataclass
+class SessionConfig:
+    """Everything the link layer needs; the CLI fills it from ``fly`` options.
+
+    Times are vehicle time unless named ``*_wall_s``.
+    """
+
+    url: str = DEFAULT_URL
+    control_rate_hz: float = 36.0  # requested rate of the control-rate streams [Hz]
+    duration_s: float | None = None  # time under policy control before landing [s], None = no end
+    heartbeat_timeout_wall_s: float = 30.0  # waiting for the first autopilot HEARTBEAT [s wall]
+    first_sample_timeout_wall_s: float = 10.0  # HEARTBEAT seen, waiting for LOCAL_POSITION_NED
+    link_timeout_s: float = 3.0  # no HEARTBEAT for this long (wall or vehicle) = link lost [s]
+    preflight_timeout_s: float = 20.0  # to become armable (on ground, healthy) [s]
+    setpoints_before_offboard: int = 5  # setpoints streamed before the mode request [-]
+    land_timeout_s: float = 60.0  # LAND to disarmed [s]
+    source_system: int = DEFAULT_SOURCE_SYSTEM
+    source_component: int = DEFAULT_SOURCE_COMPONENT
+    signing_key: bytes | None = None
+    limits: SafetyLimits = field(default_factory=SafetyLimits)
+    log_path: str | None = None
+    verbose: bool = False
+
+
+class LinkLostError(RuntimeError):
+    pass
+
+
+class Session:
+    """One flight. ``run()`` returns the exit code (0 ok, 1 failed/aborted)."""
+
+    def __init__(self, config: SessionConfig, policy: Policy, out=None) -> None:
+        self.cfg = config
+        self.policy = policy
+        self.out = out if out is not None else sys.stderr
+        self.link = parse_url(config.url)  # UrlError early, before anything opens
+        self.safety = SafetyMonitor(config.limits)
+        self.builder = EstimateBuilder()
+        self.phase = Phase.CONNECTING
+        self.conn = None
+        self.flavor: AutopilotFlavor | None = None
+        self.cmds: CommandManager | None = None
+        self.target_system = 0
+        self.target_component = 0
+        # vehicle status from the autopilot's HEARTBEAT / SYS_STATUS
+        self.armed = False
+        self.custom_mode = 0
+        self.mode = "?"
+        self.sys_status = None
+        self.have_ext_state = False
+        # timing
+        self.t_s = float("nan")  # vehicle time of the current/last step
+        self.last_time_boot_ms = -1
+        self.phase_t0 = 0.0
+        self.control_t0 = 0.0
+        self.last_hb_wall = 0.0
+        self.last_hb_vehicle_s = float("nan")
+        self.last_own_hb_s = -math.inf
+        self.steps = 0
+        self.setpoints_sent = 0
+        self.bad_packets = 0
+        # outcome
+        self.exit_code = EXIT_OK
+        self.reason = ""
+        self._stop_request: str | None = None
+        self._events: list[str] = []
+        self._mode_cmd: PendingCommand | None = None
+        self._hb_after_mode_ack = False
+        self._land_cmds: list[CommandSpec] = []
+        self._land_cmd: PendingCommand | None = None
+        self._land_sent = False
+        self._disarm_cmd: PendingCommand | None = None
+        self._arm_cmd: PendingCommand | None = None
+        self._stream_cmds: list[PendingCommand] = []
+        self._gate_problem: str | None = None
+        self._last_cmd = AttitudeThrust(0.0, 0.0, 0.0, 0.0)
+        self._yaw_hold = 0.0
+        self._signals: dict[str, float] = {}
+        self._raw_thrust = float("nan")
+        self.log: CsvLog | None = None
+
+    # ------------------------------------------------------------------ output
+    def say(self, text: str) -> None:
+        print(f"fly: {text}", file=self.out, flush=True)
+
+    def event(self, text: str) -> None:
+        """A log line that also goes into the CSV ``event`` column of this step."""
+        self.say(text if math.isnan(self.t_s) else f"[t={self.t_s:.2f} s] {text}")
+        self._events.append(text.replace(",", ";"))
+
+    # ------------------------------------------------------------------ signals
+    def request_stop(self, reason: str) -> None:
+        """Ask the session to leave cleanly at the next step (signal-handler safe)."""
+        if self._stop_request is None:
+            self._stop_request = reason
+        else:  # second request: leave now
+            raise KeyboardInterrupt
+
+    def _install_signals(self):
+        old = {}
+
+        def handler(signum, _frame):
+            self.request_stop(f"interrupted ({signal.Signals(signum).name})")
+
+        for s in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(ValueError):  # not the main thread
+                old[s] = signal.signal(s, handler)
+        return old
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> int:
+        old = self._install_signals()
+        try:
+            return self._run()
+        except KeyboardInterrupt:
+            self.say("second interrupt: leaving now (LAND sent, no landing supervision)")
+            self._blind_land()
+            return EXIT_FAILED
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            try:
+                self.policy.close()
+            except Exception as exc:
+                self.say(f"policy close failed: {exc}")
+            if self.log is not None:
+                self.log.close()
+            if self.conn is not None:
+                self.conn.close()
+
+    def _run(self) -> int:
+        cfg = self.cfg
+        self.say(f"connecting to {self.link} ...")
+        self.conn = open_connection(
+            self.link, cfg.source_system, cfg.source_component, cfg.signing_key
+        )
+        if cfg.signing_key is not None:
+            self.say("MAVLink 2 signing: outgoing messages signed")
+        columns = (
+            ["t_s", "time_boot_ms", "phase", "armed", "mode", *Estimate.FIELDS,
+             "cmd_roll_rad", "cmd_pitch_rad", "cmd_yaw_rad", "cmd_thrust_norm",
+             "policy_thrust_norm", *self.policy.signal_names, "event"]
+        )  # fmt: skip
+        self.log = CsvLog(cfg.log_path, columns)
+        try:
+            self._wait_heartbeat()
+            self._wait_first_sample()
+            self._loop()
+        except LinkLostError as exc:
+            self.exit_code = EXIT_FAILED
+            self.reason = str(exc)
+            self.say(f"LINK LOST: {exc} -> LAND sent blindly; the autopilot's failsafe takes over")
+            self._blind_land()
+        if self.log is not None:
+            self.log.flush()
+        verdict = "ok" if self.exit_code == EXIT_OK else "FAILED"
+        self.say(
+            f"done ({verdict}): {self.reason or 'finished'}; {self.steps} steps, "
+            f"{self.cmds.retries if self.cmds else 0} command retries"
+            + (f", log {cfg.log_path}" if cfg.log_path else "")
+        )
+        return self.exit_code
+
+    # ------------------------------------------------------------------ receive
+    def _read(self, timeout_wall_s: float):
+        """Wait up to ``timeout_wall_s`` for input; yield every parsed message."""
+        conn = self.conn
+        try:
+            ready, _, _ = select.select([conn.fd], [], [], timeout_wall_s)
+        except (OSError, ValueError):
+            ready = [True]
+        if not ready:
+            return
+        while True:
+            data = conn.recv()
+            if not data:
+                return
+            msgs = conn.mav.parse_buffer(data)
+            if msgs:
+                yield from msgs
+
+    def _send_own_heartbeat(self) -> None:
+        self.conn.mav.heartbeat_send(
+            mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+            mavlink.MAV_STATE_ACTIVE,
+        )  # fmt: skip
+
+    @staticmethod
+    def _is_autopilot_heartbeat(msg) -> bool:
+        return (
+            msg.get_type() == "HEARTBEAT"
+            and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1
+            and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+            and msg.type != mavlink.MAV_TYPE_GCS
+        )
+
+    def _wait_heartbeat(self) -> None:
+        cfg = self.cfg
+        deadline = time.monotonic() + cfg.heartbeat_timeout_wall_s
+        next_hb = 0.0
+        while True:
+            now = time.monotonic()
+            if self._stop_request:
+                raise _AbortError(self._stop_request)
+            if now >= deadline:
+                raise _NoVehicleError(
+                    f"no autopilot HEARTBEAT on {self.link} within "
+                    f"{cfg.heartbeat_timeout_wall_s:g} s (is the vehicle running and sending to "
+                    "this address? PX4 SITL and `sitl vehicle` send to udp 14540)"
+                )
+            if now >= next_hb:  # lets a udpin vehicle learn our address (udpout links)
+                self._send_own_heartbeat()
+                next_hb = now + 1.0
+            for msg in self._read(min(0.2, deadline - now)):
+                if self._is_autopilot_heartbeat(msg):
+                    self._on_first_heartbeat(msg)
+                    return
+                if msg.get_type() == "BAD_DATA":
+                    self.bad_packets += 1
+
+    def _on_first_heartbeat(self, msg) -> None:
+        self.target_system = msg.get_srcSystem()
+        self.target_component = msg.get_srcComponent()
+        self.flavor = flavor_for(msg.autopilot)
+        self.cmds = CommandManager(self.target_system, self.target_component)
+        self._on_heartbeat(msg)
+        self.last_hb_wall = time.monotonic()
+        vtype = mavlink.enums["MAV_TYPE"].get(msg.type)
+        tname = vtype.name.removeprefix("MAV_TYPE_") if vtype else str(msg.type)
+        self.say(
+            f"vehicle found: {self.flavor.name} (autopilot {msg.autopilot}) system "
+            f"{self.target_system} component {self.target_component}, type {tname}, "
+            f"mode {self.mode}, {'ARMED' if self.armed else 'disarmed'}"
+        )
+
+    def _wait_first_sample(self) -> None:
+        """Until the first LOCAL_POSITION_NED; asks for it (wall-clock retries) if not streamed."""
+        cfg = self.cfg
+        start = time.monotonic()
+        deadline = start + cfg.first_sample_timeout_wall_s
+        next_request = start + 1.0
+        while True:
+            now = time.monotonic()
+            if self._stop_request:
+                raise _AbortError(self._stop_request)
+            if now >= deadline:
+                raise _NoVehicleError(
+                    f"vehicle sends HEARTBEAT but no LOCAL_POSITION_NED within "
+                    f"{cfg.first_sample_timeout_wall_s:g} s (no local position estimate?)"
+                )
+            if now >= next_request:  # bootstrap for autopilots that stream nothing unasked
+                self.conn.mav.command_long_send(
+                    self.target_system, self.target_component,
+                    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                    interval_us(cfg.control_rate_hz), 0, 0, 0, 0, 0,
+                )  # fmt: skip
+                self._send_own_heartbeat()
+                next_request = now + 1.0
+            for msg in self._read(0.1):
+                if self._dispatch(msg):
+                    return
+
+    def _loop(self) -> None:
+        while self.phase is not Phase.DONE:
+            for _msg in self._read(0.05):
+                if self._dispatch(_msg) and self.phase is Phase.DONE:
+                    break
+            if self.phase is Phase.DONE:
+                break
+            now = time.monotonic()
+            if now - self.last_hb_wall > self.cfg.link_timeout_s:
+                raise LinkLostError(
+                    f"no HEARTBEAT from the autopilot for {now - self.last_hb_wall:.1f} s (wall)"
+                )
+            if self.log is not None:
+                self.log.flush_if_due()
+
+    def _dispatch(self, msg) -> bool:
+        """Handle one message; return True when it was a new clock sample (a step ran)."""
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            self.bad_packets += 1
+            return False
+        if msg.get_srcSystem() != self.target_system:
+            return False
+        if mtype == "LOCAL_POSITION_NED":
+            if msg.get_srcComponent() != self.target_component:
+                return False
+            tb = int(msg.time_boot_ms)
+            if tb <= self.last_time_boot_ms:
+                if tb < self.last_time_boot_ms - 1000:
+                    raise LinkLostError(
+                        f"vehicle time went back from {self.last_time_boot_ms} ms to {tb} ms "
+                        "(autopilot rebooted?)"
+                    )
+                return False
+            self.last_time_boot_ms = tb
+            self._step(self.builder.on_local_position(msg))
+            return True
+        if mtype == "HEARTBEAT":
+            if (
+                self._is_autopilot_heartbeat(msg)
+                and msg.get_srcComponent() == self.target_component
+            ):
+                self._on_heartbeat(msg)
+                self.last_hb_wall = time.monotonic()
+                self.last_hb_vehicle_s = self.t_s
+            return False
+        if mtype == "COMMAND_ACK":
+            self._on_ack(msg)
+            return False
+        if mtype == "SYS_STATUS":
+            self.sys_status = msg
+        elif mtype == "EXTENDED_SYS_STATE":
+            self.have_ext_state = True
+        elif mtype == "STATUSTEXT":
+            self.say(f"vehicle says: {msg.text}")
+        self.builder.on_message(msg)
+        if self.flavor is not None:
+            self.flavor.on_message(msg)
+        return False
+
+    def _on_heartbeat(self, msg) -> None:
+        armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        mode = self.flavor.mode_name(msg.custom_mode) if self.flavor else str(msg.custom_mode)
+        if self.phase is not Phase.CONNECTING and (armed != self.armed or mode != self.mode):
+            self.event(f"vehicle {'ARMED' if armed else 'disarmed'}, mode {mode}")
+        self.armed = armed
+        self.custom_mode = msg.custom_mode
+        self.mode = mode
+        if self._mode_cmd is not None and self._mode_cmd.state is CommandState.ACCEPTED:
+            self._hb_after_mode_ack = True
+
+    def _on_ack(self, msg) -> None:
+        if self.cmds is None:
+            return
+        pc = self.cmds.on_ack(msg, self.t_s)
+        if pc is None:
+            return
+        if pc.state is CommandState.ACCEPTED:
+            if self.cfg.verbose or pc.spec.command_id != mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+                self.event(f"{pc.spec.name}: accepted")
+        elif pc.state is CommandState.FAILED:
+            self.event(f"{pc.spec.name}: {pc.result_name}")
+
+    # ------------------------------------------------------------------ step
+    def _enter(self, phase: Phase) -> None:
+        self.phase = phase
+        self.phase_t0 = self.t_s
+
+    def _step(self, est: Estimate) -> None:
+        t = est.time_s
+        self.t_s = t
+        self.steps += 1
+        self._signals = {}
+        self._raw_thrust = float("nan")
+        if self.phase is Phase.CONNECTING:
+            self.last_hb_vehicle_s = t
+            self._yaw_hold = float(est.euler_rad[2])
+            self._enter(Phase.STARTING)
+            for spec in self.flavor.stream_requests(self.cfg.control_rate_hz):
+                self._stream_cmds.append(self.cmds.submit(spec))
+        elif t - self.last_hb_vehicle_s > self.cfg.link_timeout_s:
+            raise LinkLostError(
+                f"no HEARTBEAT for {t - self.last_hb_vehicle_s:.1f} s of vehicle time"
+            )
+        if self._stop_request and self.phase in (
+            Phase.STARTING, Phase.ARMING, Phase.OFFBOARD, Phase.FLYING,
+        ):  # fmt: skip
+            self._abort(self._stop_request)
+        cmd = self._phase_logic(est)
+        if t - self.last_own_hb_s >= 1.0:
+            self._send_own_heartbeat()
+            self.last_own_hb_s = t
+        self.cmds.send_due(self.conn, t)
+        self._send_setpoint(est.time_boot_ms, cmd)
+        self._last_cmd = cmd
+        self.log.write(
+            [t, est.time_boot_ms, self.phase.value, int(self.armed), self.mode, *est.as_row(),
+             cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, cmd.thrust_norm, self._raw_thrust,
+             *(self._signals.get(k, float("nan")) for k in self.policy.signal_names),
+             ";".join(self._events)]
+        )  # fmt: skip
+        self._events.clear()
+
+    def _send_setpoint(self, time_boot_ms: int, cmd: AttitudeThrust) -> None:
+        q = euler_to_quat(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad)
+        self.conn.mav.set_attitude_target_send(
+            time_boot_ms, self.target_system, self.target_component, TYPE_MASK_ATTITUDE_THRUST,
+            q, 0.0, 0.0, 0.0, cmd.thrust_norm, (0.0, 0.0, 0.0),
+        )  # fmt: skip
+        self.setpoints_sent += 1
+
+    def _idle(self) -> AttitudeThrust:
+        return AttitudeThrust(0.0, 0.0, self._yaw_hold, 0.0)
+
+    def _hold_last(self) -> AttitudeThrust:
+        """Level, last thrust: the reply while the autopilot is (about to be) in charge."""
+        return AttitudeThrust(0.0, 0.0, self._last_cmd.yaw_rad, self._last_cmd.thrust_norm)
+
+    def _finish(self, reason: str, failed: bool) -> None:
+        if failed:
+            self.exit_code = EXIT_FAILED
+        if not self.reason:
+            self.reason = reason
+        self._enter(Phase.DONE)
+
+    def _abort(self, reason: str, failed: bool = True) -> None:
+        """Leave from whatever phase: land if we may be airborne, else disarm/stop."""
+        if failed:
+            self.exit_code = EXIT_FAILED
+        if not self.reason:
+            self.reason = reason
+        if self.phase in (Phase.FLYING,):
+            self._begin_land(reason)
+        elif self.phase in (Phase.ARMING, Phase.OFFBOARD):
+            self.event(f"{reason}: on the ground -> DISARM")
+            self._begin_disarm()
+        elif self.phase is Phase.STARTING:
+            self.event(f"{reason}: not armed -> stop")
+            self._enter(Phase.DONE)
+
+    def _begin_land(self, reason: str) -> None:
+        self.event(f"{reason} -> LAND")
+        self._land_cmds = list(self.flavor.land_commands())
+        self._land_cmd = self.cmds.submit(self._land_cmds.pop(0))
+        self._enter(Phase.LANDING)
+
+    def _begin_disarm(self) -> None:
+        self._disarm_cmd = self.cmds.submit(self.flavor.disarm_command())
+        self._enter(Phase.DISARMING)
+
+    def _phase_logic(self, est: Estimate) -> AttitudeThrust:
+        t = est.time_s
+        cfg = self.cfg
+        ph = self.phase
+        if ph is Phase.STARTING:
+            if self.armed:
+                self._finish(
+                    "vehicle already armed: fly starts only from a disarmed vehicle on the ground",
+                    failed=True,
+                )
+                self.event(self.reason)
+                return self._idle()
+            streams_done = all(pc.state.done for pc in self._stream_cmds)
+            if streams_done and self.have_ext_state and self.sys_status is not None:
+                problem = self._arming_gate(est)
+                if problem is None:
+                    for pc in self._stream_cmds:
+                        if pc.state is not CommandState.ACCEPTED:
+                            self.event(f"warning: {pc.spec.name} {pc.result_name}")
+                    _ok, why = prearm_ok(self.sys_status)
+                    self.event(f"on ground, {why} -> ARM")
+                    self._arm_cmd = self.cmds.submit(self.flavor.arm_command())
+                    self._enter(Phase.ARMING)
+                    return self._idle()
+                self._gate_problem = problem
+            if t - self.phase_t0 > cfg.preflight_timeout_s:
+                why = self._gate_problem or (
+                    "streams not answered"
+                    if not streams_done
+                    else "no EXTENDED_SYS_STATE/SYS_STATUS received"
+                )
+                self._finish(
+                    f"not ready to arm after {cfg.preflight_timeout_s:g} s: {why}", failed=True
+                )
+                self.event(self.reason)
+            return self._idle()
+        if ph is Phase.ARMING:
+            pc = self._arm_cmd
+            if pc.state is CommandState.ACCEPTED or self.armed:
+                if self.setpoints_sent >= cfg.setpoints_before_offboard:
+                    self._mode_cmd = self.cmds.submit(self.flavor.attitude_mode_command())
+                    self._enter(Phase.OFFBOARD)
+            elif pc.state.done:
+                retry = pc.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED or (
+                    pc.state is CommandState.TIMEOUT
+                )
+                if retry and t - self.phase_t0 < cfg.preflight_timeout_s:
+                    if t - pc.done_s >= 1.0:
+                        self._arm_cmd = self.cmds.submit(self.flavor.arm_command())
+                else:
+                    self._finish(f"arming refused ({pc.result_name})", failed=True)
+                    self.event(self.reason)
+            return self._idle()
+        if ph is Phase.OFFBOARD:
+            pc = self._mode_cmd
+            if pc.state is CommandState.ACCEPTED:
+                self.event(f"{self.flavor.name} attitude control mode active: policy in control")
+                self.control_t0 = t
+                self._enter(Phase.FLYING)
+                self.policy.reset(est)
+                return self._fly(est)
+            if pc.state.done:
+                self.exit_code = EXIT_FAILED
+                self.reason = f"mode change refused ({pc.result_name})"
+                self.event(f"{self.reason} -> DISARM")
+                self._begin_disarm()
+            return self._idle()
+        if ph is Phase.FLYING:
+            return self._fly(est)
+        if ph is Phase.LANDING:
+            return self._landing(est)
+        if ph is Phase.DISARMING:
+            return self._disarming(est)
+        return self._hold_last()
+
+    def _arming_gate(self, est: Estimate) -> str | None:
+        if est.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND:
+            name = LANDED_NAMES.get(est.landed_state, str(est.landed_state))
+            return f"not on the ground (EXTENDED_SYS_STATE landed_state {name})"
+        ok, why = prearm_ok(self.sys_status)
+        if not ok:
+            return why
+        return self.flavor.preflight_problem()
+
+    def _fly(self, est: Estimate) -> AttitudeThrust:
+        t = est.time_s
+        if self._hb_after_mode_ack and not self.flavor.is_attitude_mode(self.custom_mode):
+            self.exit_code = EXIT_FAILED
+            self.reason = f"vehicle left attitude control mode (now {self.mode})"
+            self.event(f"{self.reason}: controller stops commanding, waits for landing")
+            self._enter(Phase.LANDING)
+            self._land_sent = True  # somebody else is in charge: do not command LAND
+            return self._hold_last()
+        if not self.armed and self._hb_after_mode_ack:
+            self._finish("vehicle disarmed in flight", failed=True)
+            self.event(self.reason)
+            return self._idle()
+        violation = self.safety.envelope_violation(est)
+        if violation is not None:
+            self.exit_code = EXIT_FAILED
+            self.reason = violation
+            self._begin_land(violation)
+            return self._hold_last()
+        t_ctl = t - self.control_t0
+        if self.cfg.duration_s is not None and t_ctl >= self.cfg.duration_s:
+            self._begin_land(f"duration {self.cfg.duration_s:g} s reached")
+            return self._hold_last()
+        try:
+            cmd, signals = self.policy.step(est, t_ctl)
+            values = (cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, cmd.thrust_norm)
+            if not all(math.isfinite(v) for v in values):
+                raise ValueError(f"non-finite command {values}")
+        except Exception as exc:
+            self.exit_code = EXIT_FAILED
+            self.reason = f"controller error: {type(exc).__name__}: {exc}"
+            traceback.print_exc(file=self.out)
+            self._begin_land(self.reason)
+            return self._hold_last()
+        self._signals = signals
+        self._raw_thrust = cmd.thrust_norm
+        cmd, notes = self.safety.clamp(cmd)
+        for n in notes:
+            self.event(n)
+        return cmd
+
+    def _landing(self, est: Estimate) -> AttitudeThrust:
+        t = est.time_s
+        pc = self._land_cmd
+        if pc is not None and pc.state in (CommandState.FAILED, CommandState.TIMEOUT):
+            if self._land_cmds:
+                self._land_cmd = self.cmds.submit(self._land_cmds.pop(0))
+            else:
+                self.event("LAND refused by the autopilot: retrying")
+                self._land_cmds = list(self.flavor.land_commands())
+                self._land_cmd = self.cmds.submit(self._land_cmds.pop(0))
+        if not self.armed and self._hb_seen_since(self.phase_t0):
+            self._finish(self.reason or "landed", failed=False)
+            self.event("landed and disarmed")
+            return self._hold_last()
+        if est.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND and (
+            pc is None or pc.state is CommandState.ACCEPTED or self._land_sent
+        ):
+            self.event("on the ground -> DISARM")
+            self._begin_disarm()
+            return self._hold_last()
+        if t - self.phase_t0 > self.cfg.land_timeout_s:
+            self._finish(f"landing not finished within {self.cfg.land_timeout_s:g} s", failed=True)
+            self.event(self.reason)
+        return self._hold_last()
+
+    def _hb_seen_since(self, t0: float) -> bool:
+        return not math.isnan(self.last_hb_vehicle_s) and self.last_hb_vehicle_s >= t0
+
+    def _disarming(self, est: Estimate) -> AttitudeThrust:
+        t = est.time_s
+        pc = self._disarm_cmd
+        if (pc.state is CommandState.ACCEPTED) or (
+            not self.armed and self._hb_seen_since(self.phase_t0)
+        ):
+            self.event("disarmed")
+            self._finish(self.reason or "landed and disarmed", failed=False)
+            return self._idle()
+        if pc.state.done and t - pc.done_s >= 1.0:  # denied (e.g. still settling): retry
+            self._disarm_cmd = self.cmds.submit(self.flavor.disarm_command())
+        if t - self.phase_t0 > self.cfg.land_timeout_s:
+            self._finish(f"disarm not confirmed within {self.cfg.land_timeout_s:g} s", failed=True)
+            self.event(self.reason)
+        return self._idle()
+
+    def _blind_land(self) -> None:
+        """Best effort when supervision is impossible: send LAND a few times, no waiting."""
+        if self.conn is None or self.flavor is None or not self.armed:
+            return
+        try:
+            for spec in self.flavor.land_commands()[:1]:
+                for i in range(3):
+                    p = spec.params
+                    self.conn.mav.command_long_send(
+                        self.target_system, self.target_component, spec.command_id, i,
+                        p[0], p[1], p[2], p[3], p[4], p[5], p[6],
+                    )  # fmt: skip
+        except OSError:
+            pass
+
+
+class _NoVehicleError(RuntimeError):
+    """Start-up failure (no heartbeat / no samples): exit 1 with the message."""
+
+
+class _AbortError(RuntimeError):
+    """Interrupted before any vehicle time existed."""
+
+
+def run_session(config: SessionConfig, policy: Policy, out=None) -> int:
+    """Run one flight; print the reason of a start-up failure; return the exit code."""
+    session = Session(config, policy, out=out)
+    try:
+        return session.run()
+    except (_NoVehicleError, _AbortError, LinkOpenError, UnsupportedAutopilotError) as exc:
+        session.say(f"FAILED: {exc}")
+        return EXIT_FAILED

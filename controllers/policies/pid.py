@@ -1,0 +1,213 @@
+"""PID baseline: altitude hold on thrust, lateral position hold via roll/pitch, yaw hold.
+
+Vertical axis (all in physical units, then one conversion to normalised thrust)::
+
+    alt_ref   rate-limited ramp from the take-off height to the setpoint (max climb / descent rate)
+    a_z       = kp_alt * (alt_ref - agl) + ki_alt * integral + kd_alt * (climb_ref - climb)
+    thrust    = (hover_thrust + a_z * (hover_thrust - thrust_offset) / g) / (cos(roll) cos(pitch))
+
+Derivative on the measured climb rate (-vz from LOCAL_POSITION_NED), not on the differentiated
+error, so setpoint steps and rangefinder quantisation do not kick. The thrust model is linear
+around hover: the aircraft's thrust grows from the dead band edge ``thrust_offset`` (props idle
+below it) to the hover command ``hover_thrust``, so one m/s^2 costs
+``(hover_thrust - thrust_offset) / g`` of normalised thrust. The integrator absorbs the error of
+that model (mass, battery, ground effect). Anti-windup: the integral is clamped to
+``+-i_limit_mps2`` and frozen while the output saturates in the direction of the error; it is also
+frozen on the ground below the dead band edge.
+
+Lateral axes (cascade, saturated at each level)::
+
+    v_ref   = clamp(kp_pos * (p_sp - p), max_speed_mps)           NED north/east
+    a_ref   = kp_vel * (v_ref - v) + ki_vel * integral            clamped to g * tan(max_tilt)
+    pitch   = -atan(a_fwd / g), roll = atan(a_right / g)          a rotated into the yaw frame
+
+Yaw: hold ``yaw_sp_rad`` (default: the heading when the policy takes control).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from ..frames import GRAVITY_MPS2
+from .base import AttitudeThrust
+
+#: Dead-band edge of our aircraft (aircraft/smp_quad FlightControl.xml fcs/smp/deadband-norm).
+DEFAULT_THRUST_OFFSET = 0.40
+#: Hover command of our aircraft out of ground effect (measured, see the README / tests).
+DEFAULT_HOVER_THRUST = 0.62
+
+
+@dataclass(frozen=True, slots=True)
+class AltitudeGains:
+    """Vertical loop. kp [1/s^2], ki [1/s^3], kd [1/s], limits in m/s^2 and m/s."""
+
+    kp: float = 4.0
+    ki: float = 1.5
+    kd: float = 3.2
+    i_limit_mps2: float = 3.0  # integral contribution bound
+    accel_limit_mps2: float = 6.0  # |a_z| demand bound before conversion to thrust
+    climb_rate_mps: float = 0.8  # reference ramp up
+    descent_rate_mps: float = 0.5  # reference ramp down
+
+
+@dataclass(frozen=True, slots=True)
+class LateralGains:
+    """Horizontal loops. kp_pos [1/s], kp_vel [1/s], ki_vel [1/s^2]."""
+
+    kp_pos: float = 1.0
+    max_speed_mps: float = 1.0
+    kp_vel: float = 2.0
+    ki_vel: float = 0.4
+    i_limit_mps2: float = 1.0
+    max_tilt_deg: float = 15.0
+
+
+@dataclass(frozen=True, slots=True)
+class PidConfig:
+    """Setpoints and gains. Heights are above ground (the estimate's ``agl_m``)."""
+
+    alt_sp_m: float = 2.0
+    north_sp_m: float = 0.0
+    east_sp_m: float = 0.0
+    yaw_sp_rad: float | None = None  # None: hold the heading at take-over
+    thrust_offset: float = DEFAULT_THRUST_OFFSET  # dead-band edge [0..1]
+    hover_thrust: float = DEFAULT_HOVER_THRUST  # feed-forward at hover [0..1]
+    thrust_min: float = 0.0
+    thrust_max: float = 0.9
+    altitude: AltitudeGains = field(default_factory=AltitudeGains)
+    lateral: LateralGains = field(default_factory=LateralGains)
+
+
+def clamp(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
+def ramp(current: float, target: float, up_rate: float, down_rate: float, dt: float) -> float:
+    """Move ``current`` toward ``target`` at most ``up_rate`` / ``down_rate`` per second."""
+    if target > current:
+        return min(target, current + up_rate * dt)
+    return max(target, current - down_rate * dt)
+
+
+def accel_to_tilt(a_n: float, a_e: float, yaw: float) -> tuple[float, float]:
+    """Horizontal NED acceleration demand -> (roll, pitch) [rad] at heading ``yaw``.
+
+    FRD body: positive pitch (nose up) accelerates backwards, positive roll (right side down)
+    accelerates to the right.
+    """
+    c, s = math.cos(yaw), math.sin(yaw)
+    a_fwd = c * a_n + s * a_e
+    a_right = -s * a_n + c * a_e
+    pitch = -math.atan2(a_fwd, GRAVITY_MPS2)
+    roll = math.atan2(a_right * math.cos(pitch), GRAVITY_MPS2)
+    return roll, pitch
+
+
+def thrust_from_accel(
+    a_z_up: float, hover_thrust: float, thrust_offset: float, roll: float, pitch: float
+) -> float:
+    """Normalised thrust for an upward acceleration demand, tilt-compensated."""
+    per_mps2 = (hover_thrust - thrust_offset) / GRAVITY_MPS2
+    tilt_c = max(0.5, math.cos(roll) * math.cos(pitch))
+    return thrust_offset + (hover_thrust - thrust_offset + a_z_up * per_mps2) / tilt_c
+
+
+class PidPolicy:
+    """The PID baseline as a :class:`~controllers.policies.base.Policy`."""
+
+    signal_names = (
+        "alt_sp_m", "alt_ref_m", "alt_err_m", "alt_p", "alt_i", "alt_d", "az_cmd_mps2",
+        "vn_ref_mps", "ve_ref_mps", "an_cmd_mps2", "ae_cmd_mps2", "yaw_sp_rad",
+    )  # fmt: skip
+
+    def __init__(self, config: PidConfig | None = None) -> None:
+        self.cfg = config or PidConfig()
+        self._t_prev: float | None = None
+        self.alt_ref = 0.0
+        self.alt_i = 0.0
+        self.vel_i = [0.0, 0.0]
+        self.yaw_sp = 0.0
+        self._last_thrust = 0.0
+
+    def with_setpoint(self, **kw) -> PidPolicy:
+        return PidPolicy(replace(self.cfg, **kw))
+
+    def reset(self, estimate) -> None:
+        self._t_prev = None
+        self.alt_ref = estimate.agl_m
+        self.alt_i = 0.0
+        self.vel_i = [0.0, 0.0]
+        y = self.cfg.yaw_sp_rad
+        self.yaw_sp = float(estimate.euler_rad[2]) if y is None else y
+        self._last_thrust = 0.0
+
+    def close(self) -> None:
+        pass
+
+    def step(self, est, t_s: float) -> tuple[AttitudeThrust, dict[str, float]]:
+        cfg = self.cfg
+        ga, gl = cfg.altitude, cfg.lateral
+        dt = 0.0 if self._t_prev is None else max(0.0, t_s - self._t_prev)
+        self._t_prev = t_s
+        dt = min(dt, 0.2)  # a gap in the samples must not dump a huge integral step
+
+        # ---- vertical
+        agl = est.agl_m
+        climb = -float(est.vel_ned_mps[2])
+        self.alt_ref = ramp(self.alt_ref, cfg.alt_sp_m, ga.climb_rate_mps, ga.descent_rate_mps, dt)
+        if self.alt_ref == cfg.alt_sp_m:
+            climb_ref = 0.0
+        elif cfg.alt_sp_m > self.alt_ref:
+            climb_ref = ga.climb_rate_mps
+        else:
+            climb_ref = -ga.descent_rate_mps
+        err = self.alt_ref - agl
+        p_term = ga.kp * err
+        d_term = ga.kd * (climb_ref - climb)
+        saturated_up = self._last_thrust >= cfg.thrust_max and err > 0
+        saturated_dn = self._last_thrust <= cfg.thrust_min and err < 0
+        on_ground_idle = self._last_thrust < cfg.thrust_offset and err > 0 and agl < 0.3
+        if not (saturated_up or saturated_dn or on_ground_idle) and ga.ki > 0:
+            self.alt_i += err * dt
+            lim = ga.i_limit_mps2 / ga.ki
+            self.alt_i = clamp(self.alt_i, -lim, lim)
+        i_term = ga.ki * self.alt_i
+        a_z = clamp(p_term + i_term + d_term, -ga.accel_limit_mps2, ga.accel_limit_mps2)
+
+        # ---- lateral
+        pn, pe = float(est.pos_ned_m[0]), float(est.pos_ned_m[1])
+        vn, ve = float(est.vel_ned_mps[0]), float(est.vel_ned_mps[1])
+        vn_ref = gl.kp_pos * (cfg.north_sp_m - pn)
+        ve_ref = gl.kp_pos * (cfg.east_sp_m - pe)
+        sp = math.hypot(vn_ref, ve_ref)
+        if sp > gl.max_speed_mps:
+            vn_ref *= gl.max_speed_mps / sp
+            ve_ref *= gl.max_speed_mps / sp
+        a_max = GRAVITY_MPS2 * math.tan(math.radians(gl.max_tilt_deg))
+        airborne = agl > 0.15
+        en, ee = vn_ref - vn, ve_ref - ve
+        if airborne and gl.ki_vel > 0:
+            ilim = gl.i_limit_mps2 / gl.ki_vel
+            self.vel_i[0] = clamp(self.vel_i[0] + en * dt, -ilim, ilim)
+            self.vel_i[1] = clamp(self.vel_i[1] + ee * dt, -ilim, ilim)
+        a_n = gl.kp_vel * en + gl.ki_vel * self.vel_i[0]
+        a_e = gl.kp_vel * ee + gl.ki_vel * self.vel_i[1]
+        a_h = math.hypot(a_n, a_e)
+        if a_h > a_max:
+            a_n *= a_max / a_h
+            a_e *= a_max / a_h
+        if not airborne:  # no tilting on the ground: it only scrapes the gear
+            a_n = a_e = 0.0
+        roll, pitch = accel_to_tilt(a_n, a_e, self.yaw_sp)
+
+        thrust = thrust_from_accel(a_z, cfg.hover_thrust, cfg.thrust_offset, roll, pitch)
+        thrust = clamp(thrust, cfg.thrust_min, cfg.thrust_max)
+        self._last_thrust = thrust
+        signals = {
+            "alt_sp_m": cfg.alt_sp_m, "alt_ref_m": self.alt_ref, "alt_err_m": err,
+            "alt_p": p_term, "alt_i": i_term, "alt_d": d_term, "az_cmd_mps2": a_z,
+            "vn_ref_mps": vn_ref, "ve_ref_mps": ve_ref, "an_cmd_mps2": a_n, "ae_cmd_mps2": a_e,
+            "yaw_sp_rad": self.yaw_sp,
+        }  # fmt: skip
+        return AttitudeThrust(roll, pitch, self.yaw_sp, thrust), signals
