@@ -1,0 +1,123 @@
+"""Small pure functions: unit conversions, angles, quaternions (scalar first), frame rotations.
+
+Conventions: body frame FRD, local frame NED, quaternions ``(w, x, y, z)`` rotate body -> NED
+(``v_ned = R(q) @ v_body``), Euler angles are ZYX Tait-Bryan (roll, pitch, yaw) as used by
+JSBSim, PX4 and MAVLink ATTITUDE.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+FT_TO_M = 0.3048
+M_TO_FT = 1.0 / FT_TO_M
+LBF_TO_N = 4.4482216152605
+N_TO_LBF = 1.0 / LBF_TO_N
+KG_TO_LB = 1.0 / 0.45359237
+LB_TO_KG = 0.45359237
+STANDARD_GRAVITY_MPS2 = 9.80665
+
+
+def ft_to_m(x: float) -> float:
+    return x * FT_TO_M
+
+
+def m_to_ft(x: float) -> float:
+    return x * M_TO_FT
+
+
+def lbf_to_n(x: float) -> float:
+    return x * LBF_TO_N
+
+
+def n_to_lbf(x: float) -> float:
+    return x * N_TO_LBF
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """ZYX Euler angles [rad] -> unit quaternion (w, x, y, z), body -> NED."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def quat_to_euler(q) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) -> (roll, pitch, yaw) [rad], yaw in [-pi, pi]."""
+    w, x, y, z = (float(c) for c in q)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    s = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
+    pitch = math.asin(s)
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])
+
+
+def quat_to_dcm(q) -> np.ndarray:
+    """Rotation matrix R (3x3) with v_ned = R @ v_body for the quaternion (w, x, y, z)."""
+    w, x, y, z = (float(c) for c in q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def rotate_body_to_ned(q, v_body) -> np.ndarray:
+    return quat_to_dcm(q) @ np.asarray(v_body, dtype=float)
+
+
+def rotate_ned_to_body(q, v_ned) -> np.ndarray:
+    return quat_to_dcm(q).T @ np.asarray(v_ned, dtype=float)
+
+
+def quat_multiply(a, b) -> np.ndarray:
+    """Hamilton product a * b of (w, x, y, z) quaternions."""
+    aw, ax, ay, az = (float(c) for c in a)
+    bw, bx, by, bz = (float(c) for c in b)
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def ecef_to_ned_matrix(lat_rad: float, lon_rad: float) -> np.ndarray:
+    """Rotation matrix C with d_ned = C @ d_ecef at geodetic latitude/longitude."""
+    sl, cl = math.sin(lat_rad), math.cos(lat_rad)
+    so, co = math.sin(lon_rad), math.cos(lon_rad)
+    return np.array(
+        [
+            [-sl * co, -sl * so, cl],
+            [-so, co, 0.0],
+            [-cl * co, -cl * so, -sl],
+        ]
+    )
+
+
+def ground_effect_gain(rotor_radius_m: float, height_m: float, max_gain: float = 1.25) -> float:
+    """Cheeseman-Bennett T_IGE/T_OGE = 1/(1 - (R/4z)^2), bounded at ``max_gain``."""
+    if height_m <= 0.0:
+        return max_gain
+    r = (rotor_radius_m / (4.0 * height_m)) ** 2
+    if r >= 1.0 - 1.0 / max_gain:
+        return max_gain
+    return 1.0 / (1.0 - r)
