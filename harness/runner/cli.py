@@ -13,6 +13,7 @@ import argparse
 import sys
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 from harness.runner.launcher import LaunchError, ProgressHook, RunPaths, launch
 from harness.runner.plots import write_plots
@@ -96,7 +97,10 @@ def _err(message: str) -> None:
     print(f"sitl run: error: {' '.join(message.split())}", file=sys.stderr)
 
 
-def run_command(args: argparse.Namespace, on_progress: ProgressHook | None = None) -> int:
+def run_command(
+    args: argparse.Namespace, on_progress: ProgressHook | None = None, **launch_options: Any
+) -> int:
+    """Run the scenario named by ``args``; ``on_progress``/``launch_options`` are for tests."""
     try:
         scenario = load_scenario(args.scenario)
     except ScenarioError as exc:
@@ -129,6 +133,7 @@ def run_command(args: argparse.Namespace, on_progress: ProgressHook | None = Non
             timeout_wall_s=getattr(args, "timeout", None),
             progress=not quiet,
             on_progress=on_progress,
+            **launch_options,
         )
     except LaunchError as exc:
         _err(str(exc))

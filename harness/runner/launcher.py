@@ -147,11 +147,18 @@ def controller_argv(
 
 
 def vehicle_argv(
-    scenario: Scenario, port: int, paths: RunPaths, seed: int, python: str = sys.executable
+    scenario: Scenario,
+    port: int,
+    paths: RunPaths,
+    seed: int,
+    python: str = sys.executable,
+    prefix: list[str] | None = None,
 ) -> list[str]:
+    """``sitl vehicle`` with the scenario's settings (``prefix`` replaces ``python -m harness.cli
+    vehicle``, for tests with a stand-in vehicle)."""
     v = scenario.vehicle
     cmd = [
-        python, "-m", "harness.cli", "vehicle",
+        *(prefix or [python, "-m", "harness.cli", "vehicle"]),
         "--aircraft", v.aircraft,
         "--clock", v.clock,
         "--seed", str(seed),
@@ -255,6 +262,7 @@ def launch(
     python: str = sys.executable,
     bind_timeout_s: float = 30.0,
     stop_grace_s: float = 3.0,
+    vehicle_prefix: list[str] | None = None,
 ) -> LaunchResult:
     """Run both processes to completion; never raises for process failures (see ``failures``)."""
     paths.out_dir.mkdir(parents=True, exist_ok=True)
@@ -266,7 +274,9 @@ def launch(
     env = _child_env()
     port = free_udp_port()
     ctl = ProcessOutcome("controller", controller_argv(scenario, port, paths, python))
-    veh = ProcessOutcome("vehicle", vehicle_argv(scenario, port, paths, seed, python))
+    veh = ProcessOutcome(
+        "vehicle", vehicle_argv(scenario, port, paths, seed, python, vehicle_prefix)
+    )
     result = LaunchResult(ctl, veh, port)
     wall_start = time.perf_counter()
 
