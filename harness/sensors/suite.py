@@ -9,6 +9,7 @@ import numpy as np
 
 from harness.dynamics.state import VehicleState
 from harness.sensors.baro import BaroConfig, BaroModel
+from harness.sensors.estimator import EstimatorConfig, EstimatorModel
 from harness.sensors.gps import GpsConfig, GpsModel
 from harness.sensors.imu import ImuConfig, ImuModel
 from harness.sensors.rangefinder import RangefinderConfig, RangefinderModel
@@ -21,6 +22,7 @@ class SensorSuiteConfig:
     baro: BaroConfig = field(default_factory=BaroConfig)
     gps: GpsConfig = field(default_factory=GpsConfig)
     rangefinder: RangefinderConfig = field(default_factory=RangefinderConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
     @classmethod
     def noise_free(cls) -> SensorSuiteConfig:
@@ -32,6 +34,7 @@ class SensorSuiteConfig:
                 horizontal_noise_std_m=0.0, vertical_noise_std_m=0.0, velocity_noise_std_mps=0.0
             ),
             rangefinder=RangefinderConfig(noise_std_m=0.0),
+            estimator=EstimatorConfig(0.0, 0.0, 0.0, 0.0),
         )
 
 
@@ -42,7 +45,7 @@ class SensorSuite:
     configuration (or adding a sensor) does not change the noise of the others.
     """
 
-    SENSORS = ("imu", "baro", "gps", "rangefinder")
+    SENSORS = ("imu", "baro", "gps", "rangefinder", "estimator")
 
     def __init__(
         self,
@@ -55,6 +58,7 @@ class SensorSuite:
         self.baro = BaroModel(config.baro, rngs[1], origin_alt_msl_m)
         self.gps = GpsModel(config.gps, rngs[2])
         self.rangefinder = RangefinderModel(config.rangefinder, rngs[3])
+        self.estimator = EstimatorModel(config.estimator, rngs[4])
 
     def sample(self, state: VehicleState) -> SensorReadings:
         return SensorReadings(
@@ -63,6 +67,10 @@ class SensorSuite:
             gps=self.gps.sample(state),
             rangefinder=self.rangefinder.sample(state),
         )
+
+    def estimate(self, truth: VehicleState) -> VehicleState:
+        """The autopilot's state estimate for this tick (see :mod:`harness.sensors.estimator`)."""
+        return self.estimator.sample(truth)
 
     def set(self, dotted_name: str, value: float | bool) -> None:
         """Change one sensor parameter at run time, e.g. ``set("baro.noise_std_m", 0.5)``.

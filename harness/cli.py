@@ -1,0 +1,196 @@
+"""``sitl``: the simulated vehicle (``sitl vehicle``) and the scenario runner (``sitl run``).
+
+Exit status: 0 success, 1 a run or criterion failed, 2 usage or configuration error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _non_negative_float(text: str) -> float:
+    value = float(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _param_assignment(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(
+            f"expected NAME=VALUE (e.g. COM_OF_LOSS_T=2.0), got {text!r}"
+        )
+    try:
+        return name.strip().upper(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"value of {name} must be a number, got {value!r}"
+        ) from None
+
+
+def add_vehicle_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "vehicle",
+        help="run the simulated PX4-compatible vehicle",
+        description=(
+            "Run the JSBSim quadrotor as a MAVLink 2 vehicle that behaves like PX4 SITL "
+            "instance 0 (system 1, component 1). Connect MAVSDK to udpin://0.0.0.0:14540, "
+            "QGroundControl or MAVProxy to UDP 14550."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--aircraft", default="smp_quad", help="JSBSim model in aircraft/")
+    p.add_argument(
+        "--clock",
+        choices=["realtime", "lockstep"],
+        default="realtime",
+        help="realtime: paced at --speed x wall clock; lockstep: wait for the controller's "
+        "setpoint after each control tick",
+    )
+    p.add_argument(
+        "--speed",
+        type=_non_negative_float,
+        default=1.0,
+        help="simulation speed as a multiple of wall clock (PX4_SIM_SPEED_FACTOR); in lockstep it "
+        "paces the free-running phases; 0 = as fast as possible",
+    )
+    p.add_argument(
+        "--lockstep-start",
+        choices=["free-run", "wait"],
+        default="free-run",
+        help="lockstep before the first setpoint: free-run like PX4, or hold tick 0 until a "
+        "controller answers (deterministic from tick 0; `sitl run` uses it)",
+    )
+    p.add_argument(
+        "--lockstep-timeout",
+        type=_positive_float,
+        default=0.5,
+        metavar="WALL_S",
+        help="lockstep: wall seconds to wait for a setpoint before advancing with the last one",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of every random generator")
+    p.add_argument(
+        "--mavlink",
+        action="append",
+        metavar="URL",
+        help="MAVLink link in MAVSDK syntax (udpin://, udpout://, tcpin://, tcpout://, "
+        "serial://); repeatable. Default: udpout://127.0.0.1:14540 and udpout://127.0.0.1:14550",
+    )
+    p.add_argument("--physics-hz", type=_positive_float, default=360.0, help="physics rate [Hz]")
+    p.add_argument("--control-hz", type=_positive_float, default=36.0, help="control tick [Hz]")
+    p.add_argument(
+        "--duration", type=_positive_float, metavar="SIM_S", help="stop after this much sim time"
+    )
+    p.add_argument("--signing-key", type=Path, metavar="FILE", help="MAVLink 2 signing key file")
+    p.add_argument("--truth-csv", type=Path, metavar="FILE", help="write ground truth per tick")
+    p.add_argument("--tlog", type=Path, metavar="FILE", help="write all MAVLink traffic (.tlog)")
+    p.add_argument(
+        "--param",
+        action="append",
+        type=_param_assignment,
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a vehicle parameter at start, e.g. COM_OBL_RC_ACT=4; repeatable",
+    )
+    p.add_argument(
+        "--noise-free",
+        action="store_true",
+        help="zero every sensor noise, bias walk and drift (the SIM_* parameters still apply)",
+    )
+    p.add_argument(
+        "--progress",
+        action="store_true",
+        help="print 'progress t_s=... rtf=...' to stdout once per sim second",
+    )
+    p.set_defaults(func=vehicle_command)
+
+
+def vehicle_command(args: argparse.Namespace) -> int:
+    # Imported here so that `sitl --help` stays fast and a broken optional part cannot break it.
+    from harness.clock import ClockConfig, ClockMode, LockstepStart
+    from harness.dynamics.fdm import FdmConfig
+    from harness.mavlink.signing import read_signing_key
+    from harness.sensors import SensorSuiteConfig
+    from harness.vehicle import PX4_SITL_LINKS, VehicleConfig, main_loop
+
+    try:
+        key = read_signing_key(args.signing_key) if args.signing_key else None
+        config = VehicleConfig(
+            fdm=FdmConfig(aircraft=args.aircraft, physics_hz=args.physics_hz),
+            clock=ClockConfig(
+                mode=ClockMode(args.clock),
+                speed=args.speed,
+                control_hz=args.control_hz,
+                physics_hz=args.physics_hz,
+                lockstep_timeout_wall_s=args.lockstep_timeout,
+                lockstep_start=LockstepStart(args.lockstep_start),
+            ),
+            sensors=SensorSuiteConfig.noise_free() if args.noise_free else SensorSuiteConfig(),
+            links=tuple(args.mavlink) if args.mavlink else PX4_SITL_LINKS,
+            seed=args.seed,
+            signing_key=key,
+            duration_s=args.duration,
+            truth_csv=args.truth_csv,
+            tlog=args.tlog,
+            params=dict(args.param),
+        )
+    except (ValueError, OSError, KeyError) as exc:
+        print(f"sitl vehicle: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    speed = "as fast as possible" if args.speed == 0 else f"{args.speed:g}x wall clock"
+    print(
+        f"sitl vehicle: {args.aircraft}, {args.clock} clock ({speed}), physics "
+        f"{args.physics_hz:g} Hz, control {args.control_hz:g} Hz, seed {args.seed}",
+        file=sys.stderr,
+    )
+    for url in config.links:
+        print(f"sitl vehicle: MAVLink on {url}", file=sys.stderr)
+    try:
+        result = main_loop(config, progress=args.progress)
+    except OSError as exc:  # e.g. a port in use
+        print(f"sitl vehicle: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    print(
+        f"sitl vehicle: stopped at t={result.sim_time_s:.2f} s sim after "
+        f"{result.wall_time_s:.2f} s wall ({result.realtime_factor:.1f}x real time), "
+        f"crashed={result.crashed}",
+        file=sys.stderr,
+    )
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sitl", description="smp-sitl: JSBSim quadrotor SITL speaking PX4 MAVLink"
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_vehicle_parser(sub)
+    try:
+        from harness.runner.cli import add_run_parser
+    except ImportError:  # the runner is optional until it lands
+        pass
+    else:
+        add_run_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,88 @@
+"""The autopilot's state estimate (what PX4's EKF2 would publish), as truth plus estimation error.
+
+We do not run an EKF: the estimate is the ground truth plus a first-order Gauss-Markov error per
+axis (correlated over ``correlation_time_s``), which is what EKF output looks like to a
+controller: smooth, slightly wrong, noisier in altitude than in attitude. ATTITUDE,
+LOCAL_POSITION_NED and GLOBAL_POSITION_INT are encoded from this estimate; raw sensor messages
+(HIGHRES_IMU, GPS_RAW_INT, DISTANCE_SENSOR, ALTITUDE) from the sensor models.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from harness.dynamics.frames import euler_to_quat
+from harness.dynamics.state import VehicleState
+
+EARTH_RADIUS_M = 6_378_137.0
+
+
+@dataclass(slots=True)
+class EstimatorConfig:
+    """Steady-state standard deviations of the estimation error per axis."""
+
+    pos_horizontal_std_m: float = 0.01
+    pos_vertical_std_m: float = 0.01
+    vel_std_mps: float = 0.01
+    attitude_std_rad: float = 0.002
+    correlation_time_s: float = 0.5
+
+
+class GaussMarkov:
+    """x <- phi x + sqrt(1 - phi^2) sigma w: stationary std ``sigma``, correlation time ``tc``."""
+
+    def __init__(self, size: int, rng: np.random.Generator) -> None:
+        self.value = np.zeros(size)
+        self._rng = rng
+        self._size = size
+
+    def step(self, sigma: float | np.ndarray, dt_s: float, tc_s: float) -> np.ndarray:
+        if np.all(np.asarray(sigma) == 0.0):
+            self.value[:] = 0.0
+            return self.value
+        phi = math.exp(-dt_s / tc_s) if tc_s > 0 else 0.0
+        noise = self._rng.standard_normal(self._size)
+        self.value = phi * self.value + math.sqrt(1.0 - phi * phi) * sigma * noise
+        return self.value
+
+
+class EstimatorModel:
+    def __init__(self, config: EstimatorConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self._pos = GaussMarkov(3, rng)
+        self._vel = GaussMarkov(3, rng)
+        self._att = GaussMarkov(3, rng)
+        self._last_t: float | None = None
+
+    def sample(self, truth: VehicleState) -> VehicleState:
+        c = self.config
+        dt = 0.0 if self._last_t is None else truth.time_s - self._last_t
+        self._last_t = truth.time_s
+        if dt <= 0.0:
+            dt = 1.0 / 36.0
+        sig_pos = np.array([c.pos_horizontal_std_m, c.pos_horizontal_std_m, c.pos_vertical_std_m])
+        d_pos = self._pos.step(sig_pos, dt, c.correlation_time_s)
+        d_vel = self._vel.step(c.vel_std_mps, dt, c.correlation_time_s)
+        d_att = self._att.step(c.attitude_std_rad, dt, c.correlation_time_s)
+        if not (d_pos.any() or d_vel.any() or d_att.any()):
+            return truth
+        euler = truth.euler_rad + d_att
+        lat = truth.lat_deg + math.degrees(d_pos[0] / EARTH_RADIUS_M)
+        lon = truth.lon_deg + math.degrees(
+            d_pos[1] / (EARTH_RADIUS_M * math.cos(math.radians(truth.lat_deg)))
+        )
+        return dataclasses.replace(
+            truth,
+            pos_ned_m=truth.pos_ned_m + d_pos,
+            vel_ned_mps=truth.vel_ned_mps + d_vel,
+            euler_rad=euler,
+            quat_wxyz=euler_to_quat(*euler),
+            agl_m=truth.agl_m - float(d_pos[2]),
+            lat_deg=lat,
+            lon_deg=lon,
+            alt_msl_m=truth.alt_msl_m - float(d_pos[2]),
+        )

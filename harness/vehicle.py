@@ -1,0 +1,293 @@
+"""The simulated vehicle: JSBSim quadrotor + sensors + PX4-like autopilot + MAVLink endpoint.
+
+One control tick (``1 / control_hz`` of simulation time)::
+
+    state    = fdm.state()                      ground truth at now_s
+    crashed  = crash.update(state)
+    readings = sensors.sample(state)
+    server.poll(now_s)                          commands and setpoints that arrived meanwhile
+    commander.update(now_s, state, crashed)     timers, failsafes, landed state (sim time)
+    server.publish(now_s, state, readings)      heartbeat + due streams, LOCAL_POSITION_NED last
+    [lockstep] server.wait_for_setpoint(...)    the controller's answer to this tick
+    fdm.command(commander.inner_loop_command(now_s, state)); fdm.step(steps_per_tick)
+
+The loop never imports the controller; it only sees MAVLink.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from harness.autopilot.commander import Commander
+from harness.autopilot.params import ParameterTable
+from harness.clock import ClockConfig, ClockMode, LockstepStart, SimClock
+from harness.dynamics.crash import CrashDetector
+from harness.dynamics.fdm import FdmConfig, QuadrotorFdm
+from harness.dynamics.state import IDLE_COMMAND, InnerLoopCommand, VehicleState
+from harness.mavlink.server import VehicleServer
+from harness.recording import TlogWriter, TruthRecorder
+from harness.sensors import SensorSuite, SensorSuiteConfig
+
+PX4_SITL_LINKS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
+
+# SIM_* parameters that map onto sensor settings (name -> (sensor field, scale to SI)).
+SIM_PARAM_TO_SENSOR = {
+    "SIM_BARO_RND": "baro.noise_std_m",
+    "SIM_BARO_DRIFT": "baro.drift_walk_std_m",
+    "SIM_GPS_NOISE": "gps.horizontal_noise_std_m",
+    "SIM_GPS_HZ": "gps.rate_hz",
+    "SIM_ACC_RND": "imu.accel_noise_std_mps2",
+    "SIM_GYR_RND": "imu.gyro_noise_std_radps",
+    "SIM_RNGFND_RND": "rangefinder.noise_std_m",
+}
+
+
+@dataclass(slots=True)
+class VehicleConfig:
+    """Everything that defines a simulated vehicle run; defaults are PX4 SITL instance 0."""
+
+    fdm: FdmConfig = field(default_factory=FdmConfig)
+    clock: ClockConfig = field(default_factory=ClockConfig)
+    sensors: SensorSuiteConfig = field(default_factory=SensorSuiteConfig)
+    links: tuple[str, ...] = PX4_SITL_LINKS
+    seed: int = 0
+    signing_key: bytes | None = None
+    duration_s: float | None = None
+    truth_csv: Path | None = None
+    tlog: Path | None = None
+    params: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if abs(self.fdm.physics_hz - self.clock.physics_hz) > 1e-9:
+            raise ValueError(
+                f"fdm.physics_hz ({self.fdm.physics_hz}) != clock.physics_hz "
+                f"({self.clock.physics_hz}); set both from one value"
+            )
+        if self.duration_s is not None and self.duration_s <= 0:
+            raise ValueError(f"duration_s must be > 0, got {self.duration_s}")
+        if not self.links:
+            raise ValueError("at least one MAVLink link is needed (e.g. udpout://127.0.0.1:14540)")
+
+
+@dataclass(slots=True)
+class RunResult:
+    sim_time_s: float
+    wall_time_s: float
+    ticks: int
+    crashed: bool
+    crash_reason: str
+    lockstep_timeouts: int
+    stats: dict
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+
+class SimulatedVehicle:
+    """A PX4-compatible MAVLink vehicle flying the JSBSim quadrotor.
+
+    Construct, then :meth:`run` (blocking) until ``duration_s`` of simulation time has passed or
+    :meth:`stop` is called (from a signal handler or another thread).
+    """
+
+    def __init__(self, config: VehicleConfig, progress: TextIO | None = None) -> None:
+        self.config = config
+        seeds = np.random.SeedSequence(config.seed).spawn(2)
+        self.fdm = QuadrotorFdm(config.fdm)
+        self.sensors = SensorSuite(config.sensors, seeds[0], config.fdm.origin_alt_msl_m)
+        self.crash = CrashDetector()
+        self.params = ParameterTable.px4_defaults()
+        for name, value in config.params.items():
+            self.params.set(name, value)
+        self._wire_sim_params()
+        self.commander = Commander(self.params)
+        self.clock = SimClock(config.clock)
+        self.truth = TruthRecorder(config.truth_csv) if config.truth_csv else None
+        self.tlog = TlogWriter(config.tlog) if config.tlog else None
+        self.server = VehicleServer(
+            list(config.links),
+            self.params,
+            self.commander,
+            signing_key=config.signing_key,
+            tap=self._tap if self.tlog else None,
+        )
+        self._stop = threading.Event()
+        self._progress = progress
+        self._command: InnerLoopCommand = IDLE_COMMAND
+        self.lockstep_timeouts = 0
+        self._last_flags: tuple = (False, self.commander.mode.name, False, False)
+        self._last_io: tuple = ()
+
+    # -- wiring ---------------------------------------------------------------------------------
+
+    def _wire_sim_params(self) -> None:
+        """SIM_* parameters change sensor models at run time (over MAVLink PARAM_SET too)."""
+        for param, sensor_field in SIM_PARAM_TO_SENSOR.items():
+            if param not in self.params:
+                continue
+            self.sensors.set(sensor_field, self.params.get(param))
+
+            def on_change(name: str, value: float, sensor_field: str = sensor_field) -> None:
+                self.sensors.set(sensor_field, value)
+
+            self.params.on_change(param, on_change)
+
+    def _tap(self, packet: bytes) -> None:
+        if self.tlog is not None:
+            self.tlog.write(self.clock.now_s, packet)
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    # -- the loop -------------------------------------------------------------------------------
+
+    def _tick_io(self, now_s: float, truth: VehicleState, crashed: bool) -> VehicleState:
+        """Sensors, estimate, input, autopilot timers and telemetry of one tick.
+
+        The autopilot (commander, telemetry) sees the *estimate*, like PX4 sees EKF2's output;
+        only the crash detector and the truth log see ground truth.
+        """
+        readings = self.sensors.sample(truth)
+        estimate = self.sensors.estimate(truth)
+        self.server.poll(now_s)
+        self.commander.update(now_s, estimate, crashed)
+        self.server.publish(now_s, estimate, readings, crashed)
+        self._last_io = (estimate, readings)
+        return estimate
+
+    def run(self) -> RunResult:
+        cfg = self.config
+        clock = self.clock
+        lockstep = cfg.clock.mode is ClockMode.LOCKSTEP
+        wait_first = cfg.clock.lockstep_start is LockstepStart.WAIT
+        timeout_s = cfg.clock.lockstep_timeout_wall_s
+        steps = cfg.clock.steps_per_tick
+        end_tick = (
+            round(cfg.duration_s * cfg.clock.control_hz) if cfg.duration_s is not None else None
+        )
+        engaged = False
+        wall_start = time.perf_counter()
+        next_progress_s = 0.0
+        state = self.fdm.state()
+        try:
+            while not self._stop.is_set():
+                now_s = clock.now_s
+                state = self.fdm.state()
+                crashed = self.crash.update(state)
+                estimate = self._tick_io(now_s, state, crashed)
+                if lockstep:
+                    engaged = self._lockstep_wait(now_s, engaged, wait_first, timeout_s)
+                command = self.commander.inner_loop_command(now_s, estimate)
+                if self.truth is not None:
+                    self._record(state, command, crashed)
+                if self._progress is not None and now_s >= next_progress_s:
+                    self._report_progress(now_s, wall_start)
+                    next_progress_s += 1.0
+                if end_tick is not None and clock.tick >= end_tick:
+                    break
+                self.fdm.command(command)
+                self.fdm.step(steps)
+                clock.advance()
+                if not (lockstep and engaged):
+                    clock.pace()
+        finally:
+            self.close()
+        wall = time.perf_counter() - wall_start
+        return RunResult(
+            sim_time_s=clock.now_s,
+            wall_time_s=wall,
+            ticks=clock.tick,
+            crashed=self.crash.crashed,
+            crash_reason=self.crash.reason,
+            lockstep_timeouts=self.lockstep_timeouts,
+            stats=dict(self.server.stats),
+        )
+
+    def _lockstep_wait(
+        self, now_s: float, engaged: bool, wait_first: bool, timeout_s: float
+    ) -> bool:
+        """Wait for the controller's answer to this tick; returns whether lockstep is engaged."""
+        if engaged:
+            if self.server.wait_for_setpoint(now_s, timeout_s):
+                return True
+            self.lockstep_timeouts += 1
+            self.clock.restart_pacing()
+            return False  # free-run (paced) until the next setpoint re-engages us
+        if self.server.setpoints_received() > 0 and not wait_first:
+            return self.server.wait_for_setpoint(now_s, timeout_s)
+        if not wait_first:
+            return False
+        # Hold tick 0 (or the current tick) until a controller answers, re-sending the burst
+        # every wall second so a controller that starts late still sees it.
+        while not self._stop.is_set():
+            if self.server.wait_for_setpoint(now_s, 1.0):
+                return True
+            estimate, readings = self._last_io
+            self.server.publish(now_s, estimate, readings, self.crash.crashed, resend=True)
+        return False
+
+    def _record(self, state: VehicleState, command: InnerLoopCommand, crashed: bool) -> None:
+        assert self.truth is not None
+        commander = self.commander
+        mode = commander.mode.name
+        flags = (commander.armed, mode, commander.failsafe, crashed)
+        if flags != self._last_flags:
+            armed, _, failsafe, _ = self._last_flags
+            if commander.armed != armed:
+                self.truth.mark_event("armed" if commander.armed else "disarmed")
+            if mode != self._last_flags[1]:
+                self.truth.mark_event(f"mode:{mode}")
+            if commander.failsafe and not failsafe:
+                self.truth.mark_event("failsafe")
+            if crashed and not self._last_flags[3]:
+                self.truth.mark_event(f"crash:{self.crash.reason}")
+            self._last_flags = flags
+        self.truth.record(
+            state,
+            command,
+            armed=commander.armed,
+            mode=mode,
+            offboard_signal=commander.offboard_signal_at(state.time_s),
+            crashed=crashed,
+        )
+        if self.tlog is not None and self.clock.tick % 36 == 0:
+            self.tlog.flush()
+
+    def _report_progress(self, now_s: float, wall_start: float) -> None:
+        assert self._progress is not None
+        wall = time.perf_counter() - wall_start
+        rtf = now_s / wall if wall > 0 else 0.0
+        self._progress.write(f"progress t_s={now_s:.3f} rtf={rtf:.1f}\n")
+        self._progress.flush()
+
+    def close(self) -> None:
+        self.server.close()
+        if self.truth is not None:
+            self.truth.close()
+        if self.tlog is not None:
+            self.tlog.close()
+
+
+def install_signal_handlers(vehicle: SimulatedVehicle) -> None:
+    """Ctrl-C / SIGTERM stop the loop at the next tick, so the logs are closed cleanly."""
+
+    def handler(signum, frame) -> None:
+        vehicle.stop()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def main_loop(config: VehicleConfig, progress: bool = False) -> RunResult:
+    vehicle = SimulatedVehicle(config, progress=sys.stdout if progress else None)
+    install_signal_handlers(vehicle)
+    return vehicle.run()

@@ -1,0 +1,83 @@
+"""A minimal real MAVLink peer for tests: a UDP socket and pymavlink, nothing simulated.
+
+It plays the part of a controller/ground station in front of a real ``sitl vehicle`` process.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Peer:
+    """Binds a UDP port (like MAVSDK's udpin) and talks MAVLink 2 to whoever sends to it."""
+
+    def __init__(self, port: int | None = None, system_id: int = 255, component_id: int = 190):
+        self.port = port or free_udp_port()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", self.port))
+        self.mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.mav.robust_parsing = True
+        self.vehicle_addr: tuple[str, int] | None = None
+
+    def messages(self, timeout_s: float = 5.0) -> Iterator[mavlink2.MAVLink_message]:
+        """Yield received messages until ``timeout_s`` of wall time passes without any."""
+        self.sock.settimeout(timeout_s)
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except TimeoutError:
+                return
+            self.vehicle_addr = addr
+            yield from self.mav.parse_buffer(data) or ()
+
+    def wait(self, msg_type: str, timeout_s: float = 5.0, cond=lambda m: True):
+        deadline = time.monotonic() + timeout_s
+        for msg in self.messages(timeout_s):
+            if msg.get_type() == msg_type and cond(msg):
+                return msg
+            if time.monotonic() > deadline:
+                break
+        raise AssertionError(f"no {msg_type} within {timeout_s} s")
+
+    def send(self, msg) -> None:
+        assert self.vehicle_addr is not None, "no packet from the vehicle yet"
+        self.sock.sendto(msg.pack(self.mav), self.vehicle_addr)
+
+    def send_raw(self, data: bytes) -> None:
+        assert self.vehicle_addr is not None
+        self.sock.sendto(data, self.vehicle_addr)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def start_vehicle(port: int, *extra: str, stdout=subprocess.DEVNULL) -> subprocess.Popen:
+    cmd = [
+        sys.executable, "-m", "harness.cli", "vehicle",
+        "--mavlink", f"udpout://127.0.0.1:{port}", *extra,
+    ]  # fmt: skip
+    return subprocess.Popen(cmd, cwd=REPO, stdout=stdout, stderr=subprocess.PIPE)
+
+
+def start_vehicle_default_links(*extra: str) -> subprocess.Popen:
+    """The vehicle with PX4 SITL's default links (sends to 127.0.0.1:14540 and :14550)."""
+    cmd = [sys.executable, "-m", "harness.cli", "vehicle", *extra]
+    return subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)

@@ -1,0 +1,83 @@
+"""The vehicle process in lockstep against a real pymavlink controller over UDP.
+
+A tiny altitude P controller (in this test) answers each LOCAL_POSITION_NED; the vehicle must
+wait for each answer, so the trajectory is a function of the seed alone.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from mavpeer import Peer, start_vehicle
+
+PX4_OFFBOARD = 6 << 16
+ARM, SET_MODE = 400, 176
+
+
+def fly_climb(tmp_path, name: str, seed: int, duration_s: float = 12.0, noise: bool = False):
+    """Arm, offboard, climb towards 1.5 m with a P loop; returns the truth CSV bytes."""
+    peer = Peer()
+    truth = tmp_path / f"{name}.csv"
+    extra = ["--clock", "lockstep", "--lockstep-start", "wait", "--seed", str(seed),
+             "--duration", str(duration_s), "--truth-csv", str(truth)]  # fmt: skip
+    if not noise:
+        extra.append("--noise-free")
+    proc = start_vehicle(peer.port, *extra)
+    samples = 0
+    try:
+        for msg in peer.messages(timeout_s=15.0):
+            if msg.get_type() != "LOCAL_POSITION_NED":
+                continue
+            samples += 1
+            if samples == 5:
+                peer.send(peer.mav.command_long_encode(1, 1, ARM, 0, 1, *[math.nan] * 6))
+            if samples == 8:
+                peer.send(peer.mav.command_long_encode(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0))
+            thrust = min(0.9, max(0.0, 0.62 + 0.15 * (1.5 + msg.z) - 0.1 * msg.vz))
+            peer.send(
+                peer.mav.set_attitude_target_encode(
+                    msg.time_boot_ms, 1, 1, 0x07, (1, 0, 0, 0), 0, 0, 0, thrust
+                )
+            )
+    finally:
+        proc.wait(timeout=30)
+        peer.close()
+    assert proc.returncode == 0, proc.stderr.read().decode()
+    return truth.read_bytes(), samples
+
+
+def altitude_column(csv_bytes: bytes) -> list[float]:
+    lines = csv_bytes.decode().splitlines()
+    col = lines[0].split(",").index("alt_m")
+    return [float(line.split(",")[col]) for line in lines[1:]]
+
+
+def test_lockstep_answers_every_tick_and_climbs(tmp_path):
+    data, samples = fly_climb(tmp_path, "a", seed=1)
+    alt = altitude_column(data)
+    assert samples == len(alt) == 12 * 36 + 1  # one LOCAL_POSITION_NED per tick, none skipped
+    assert max(alt[-36:]) > 1.0  # it flew
+
+
+def test_same_seed_same_bits_different_seed_differs(tmp_path):
+    a, _ = fly_climb(tmp_path, "a", seed=3, noise=True)
+    b, _ = fly_climb(tmp_path, "b", seed=3, noise=True)
+    c, _ = fly_climb(tmp_path, "c", seed=4, noise=True)
+    assert a == b
+    assert a != c
+
+
+@pytest.mark.parametrize("clock", ["lockstep"])
+def test_vehicle_never_stalls_without_controller(tmp_path, clock):
+    """No controller at all: lockstep free-runs (paced by --speed) and ends on time."""
+    peer = Peer()
+    truth = tmp_path / "t.csv"
+    proc = start_vehicle(peer.port, "--clock", clock, "--speed", "0", "--duration", "3",
+                         "--truth-csv", str(truth))  # fmt: skip
+    try:
+        proc.wait(timeout=30)
+    finally:
+        peer.close()
+    assert proc.returncode == 0
+    assert len(truth.read_text().splitlines()) == 3 * 36 + 2
