@@ -38,7 +38,7 @@ class ParamError(ValueError):
     """Raised for unknown names and invalid values (the message is user-facing)."""
 
 
-ChangeCallback = Callable[[str, float, float], None]  # (name, old, new)
+ChangeCallback = Callable[[str, float], None]  # (name, new_value)
 
 
 def encode_wire(param_type: int, value: float) -> float:
@@ -153,13 +153,13 @@ class ParameterTable:
             return value
         self._values[name] = value
         for cb in self._callbacks.get(name, ()):
-            cb(name, old, value)
+            cb(name, value)
         for cb in self._callbacks.get(None, ()):
-            cb(name, old, value)
+            cb(name, value)
         return value
 
     def on_change(self, name_or_prefix: str | None, callback: ChangeCallback) -> None:
-        """Call ``callback(name, old, new)`` when ``name`` changes.
+        """Call ``callback(name, new_value)`` after ``name`` changed.
 
         ``name_or_prefix`` may end in ``*`` (e.g. ``"SIM_*"``) to watch every parameter with that
         prefix, or be ``None`` to watch all.

@@ -1,0 +1,570 @@
+"""VehicleServer: the vehicle's MAVLink endpoint (PX4 flavour, MAVLink 2, system 1 / component 1).
+
+Per control tick the vehicle loop calls :meth:`VehicleServer.publish` (queued replies, then the due
+telemetry streams; one datagram per link for the whole burst where it fits in 1400 bytes) and, in
+lockstep, :meth:`VehicleServer.wait_for_setpoint`; in free-run it calls :meth:`VehicleServer.poll`.
+
+Input handling: one pymavlink parser (MAVLink 2, robust parsing) per link. Malformed packets, bad
+CRCs, garbage bytes, unknown message ids, messages for other systems/components, our own echoes and
+(with signing) unsigned or wrongly signed messages are dropped and counted in :attr:`stats`; no
+input ever raises. Counts are reported in a STATUSTEXT and a log line every ``report_interval_s``
+of sim time when they changed.
+
+Replies (COMMAND_ACK, PARAM_VALUE, STATUSTEXT, PING, TIMESYNC, MESSAGE_INTERVAL, FTP NAK) are queued
+and go out at the start of the next burst (deterministic in lockstep; use :meth:`flush` to send
+them at once outside the tick loop).
+
+Signing (``signing_key``, 32 bytes): everything we send is signed; like PX4 and ArduPilot, every
+unsigned or badly signed incoming message is refused (counted) except RADIO_STATUS. Telemetry still
+goes out to the configured peers, signed, so a GCS without the key sees the vehicle but cannot
+command it (or read parameters).
+
+Parameters: PX4 bytewise encoding for INT32 values (and AUTOPILOT_VERSION advertises
+PARAM_ENCODE_BYTEWISE). PARAM_SET of an INT32 parameter with param_type REAL32 is read as a plain
+float value (C cast), with an integer param_type bytewise. MAVFTP is refused with a NAK
+(FileNotFound for open requests, UnknownCommand otherwise) and not advertised, so MAVProxy and QGC
+fall back to the parameter protocol.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import select
+import time
+from collections import deque
+from collections.abc import Iterable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from harness.autopilot.commander import (
+    MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
+    AttitudeSetpoint,
+    Commander,
+    ManualSetpoint,
+)
+from harness.autopilot.params import (
+    MAV_PARAM_TYPE_INT32,
+    ParamError,
+    ParameterTable,
+    decode_wire,
+)
+from harness.dynamics.state import VehicleState
+from harness.mavlink import telemetry as tm
+from harness.mavlink.links import Link
+from harness.mavlink.telemetry import StreamScheduler, TelemetryEncoder
+from harness.mavlink.urls import DEFAULT_LINK_URLS, open_link
+from harness.mavlink.wire import Framer, signing_timestamp_now
+from harness.sensors.readings import SensorReadings
+
+log = logging.getLogger(__name__)
+
+MAX_DATAGRAM = 1400
+PARAMS_PER_BURST = 100
+SEV_WARNING = 4
+SEV_NOTICE = 5
+SEV_INFO = 6
+
+# ids of incoming messages we handle
+_HEARTBEAT = 0
+_PING = 4
+_PARAM_REQUEST_READ = 20
+_PARAM_REQUEST_LIST = 21
+_PARAM_SET = 23
+_MANUAL_CONTROL = 69
+_COMMAND_INT = 75
+_COMMAND_LONG = 76
+_SET_ATTITUDE_TARGET = 82
+_RADIO_STATUS = 109
+_FILE_TRANSFER_PROTOCOL = 110
+_TIMESYNC = 111
+
+_CMD_GET_MESSAGE_INTERVAL = 510
+_CMD_SET_MESSAGE_INTERVAL = 511
+_CMD_REQUEST_MESSAGE = 512
+_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+
+#: Accepted without a valid signature when signing is on (PX4/ArduPilot practice).
+UNSIGNED_ALLOWED = frozenset({_RADIO_STATUS})
+
+_FTP_OPEN_OPCODES = frozenset({3, 4, 6, 11})  # ListDirectory, OpenFileRO, CreateFile, OpenFileWO
+_FTP_ERR_UNKNOWN_COMMAND = 7
+_FTP_ERR_FILE_NOT_FOUND = 10
+_INT16_MAX = 32767
+
+#: Counters that mean "input dropped" (reported in the periodic status line).
+DROP_COUNTERS = (
+    "bad_crc",
+    "malformed",
+    "garbage_chunks",
+    "unknown_msgid",
+    "wrong_target",
+    "unsigned_rejected",
+    "bad_signature",
+    "parser_errors",
+)
+
+
+def _allow_all(_mav, _msg_id) -> bool:
+    return True  # decide after parsing, so that refusals are counted by message type
+
+
+class VehicleServer:
+    """MAVLink endpoint of the simulated vehicle (see the module docstring)."""
+
+    def __init__(
+        self,
+        link_urls: Iterable[str | Link] = DEFAULT_LINK_URLS,
+        params: ParameterTable | None = None,
+        commander: Commander | None = None,
+        signing_key: bytes | None = None,
+        system_id: int = 1,
+        component_id: int = 1,
+        report_interval_s: float = 10.0,
+        tap=None,
+    ) -> None:
+        """``tap``: optional ``f(packet: bytes)`` called with every MAVLink packet sent and every
+        valid packet received (for a .tlog)."""
+        if signing_key is not None and len(signing_key) != 32:
+            raise ValueError("signing_key must be 32 bytes")
+        self.params = params if params is not None else ParameterTable.px4_defaults()
+        self.commander = commander if commander is not None else Commander(self.params)
+        self.system_id = system_id
+        self.component_id = component_id
+        self.signing_key = signing_key
+        self.stats: dict[str, int] = {
+            "rx_bytes": 0,
+            "rx_packets": 0,
+            "tx_packets": 0,
+            "tx_bytes": 0,
+            "commands": 0,
+            "setpoints": 0,
+            "setpoints_rejected": 0,
+            "ignored": 0,
+            "own_echo": 0,
+            **{k: 0 for k in DROP_COUNTERS},
+        }
+        self.links: list[Link] = []
+        try:
+            for u in link_urls:
+                self.links.append(u if isinstance(u, Link) else open_link(u))
+        except Exception:
+            self.close()
+            raise
+        self._parsers = [self._make_parser() for _ in self.links]
+        self.framer = Framer(system_id, component_id, signing_key)
+        self.scheduler = StreamScheduler()
+        self.telemetry = TelemetryEncoder(self.framer, self.commander, self.stats)
+        self._replies: list[bytes] = []
+        self._param_queue: deque[int] = deque()
+        self._now_s = 0.0
+        self._last_state: VehicleState | None = None
+        self._seen_change_seq = -1
+        self._burst_tb_ms: int | None = None
+        self._answered = False
+        self._echo_mode = False
+        self.last_setpoint_time_boot_ms: int | None = None
+        self.report_interval_s = report_interval_s
+        self._next_report_s = report_interval_s
+        self._reported_drops = 0
+        self.gcs_seen: set[tuple[int, int]] = set()
+        self.tap = tap
+        self._last_burst: list[bytes] = []
+        self._handlers = {
+            _HEARTBEAT: self._on_heartbeat,
+            _PING: self._on_ping,
+            _PARAM_REQUEST_READ: self._on_param_request_read,
+            _PARAM_REQUEST_LIST: self._on_param_request_list,
+            _PARAM_SET: self._on_param_set,
+            _MANUAL_CONTROL: self._on_manual_control,
+            _COMMAND_INT: self._on_command,
+            _COMMAND_LONG: self._on_command,
+            _SET_ATTITUDE_TARGET: self._on_set_attitude_target,
+            _FILE_TRANSFER_PROTOCOL: self._on_ftp,
+            _TIMESYNC: self._on_timesync,
+        }
+
+    # ------------------------------------------------------------------ setup
+    def _make_parser(self) -> mavlink.MAVLink:
+        p = mavlink.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
+        p.robust_parsing = True
+        if self.signing_key is not None:
+            p.signing.secret_key = self.signing_key
+            p.signing.sign_outgoing = False
+            p.signing.allow_unsigned_callback = _allow_all
+            p.signing.timestamp = signing_timestamp_now()
+        return p
+
+    def describe(self) -> list[str]:
+        out = []
+        for link in self.links:
+            addr = getattr(link, "local_address", None)
+            out.append(f"{link.url} (local {addr[0]}:{addr[1]})" if addr else link.url)
+        return out
+
+    # ------------------------------------------------------------------ input
+    def poll(self, now_s: float) -> int:
+        """Read and dispatch all pending input (never blocks). Returns setpoints accepted."""
+        self._now_s = now_s
+        n = 0
+        for link, parser in zip(self.links, self._parsers, strict=True):
+            for chunk in link.recv():
+                n += self._feed(link, parser, chunk)
+        return n
+
+    def _feed(self, link: Link, parser: mavlink.MAVLink, chunk: bytes) -> int:
+        st = self.stats
+        st["rx_bytes"] += len(chunk)
+        try:
+            msgs = parser.parse_buffer(chunk)
+        except Exception:  # pymavlink should not raise with robust_parsing; never trust it
+            st["parser_errors"] += 1
+            idx = self._parsers.index(parser)
+            self._parsers[idx] = self._make_parser()
+            return 0
+        if not msgs:
+            return 0
+        n = 0
+        for m in msgs:
+            n += self._dispatch(m)
+        return n
+
+    def _dispatch(self, m) -> int:
+        st = self.stats
+        msg_id = m.get_msgId()
+        if msg_id < 0:  # BAD_DATA
+            reason = str(getattr(m, "reason", ""))
+            if "CRC" in reason:
+                st["bad_crc"] += 1
+            elif "prefix" in reason:
+                st["garbage_chunks"] += 1
+            elif "ignature" in reason:
+                st["bad_signature"] += 1
+            else:
+                st["malformed"] += 1
+            return 0
+        if isinstance(m, mavlink.MAVLink_unknown):
+            st["unknown_msgid"] += 1
+            return 0
+        st["rx_packets"] += 1
+        if self.tap is not None:
+            self.tap(bytes(m.get_msgbuf()))
+        src_sys, src_comp = m.get_srcSystem(), m.get_srcComponent()
+        if src_sys == self.system_id and src_comp == self.component_id:
+            st["own_echo"] += 1
+            return 0
+        if self.signing_key is not None and msg_id not in UNSIGNED_ALLOWED and not m._signed:
+            if m._header.incompat_flags & 1:
+                st["bad_signature"] += 1
+            else:
+                st["unsigned_rejected"] += 1
+            return 0
+        handler = self._handlers.get(msg_id)
+        if handler is None:
+            st["ignored"] += 1
+            return 0
+        # addressing: 0 = broadcast
+        ts = getattr(m, "target_system", None)
+        if ts is None:
+            ts = getattr(m, "target", None)
+        if ts is not None and ts not in (0, self.system_id):
+            st["wrong_target"] += 1
+            return 0
+        tc = getattr(m, "target_component", None)
+        if tc is not None and tc not in (0, self.component_id):
+            st["wrong_target"] += 1
+            return 0
+        try:
+            return handler(m, src_sys, src_comp) or 0
+        except Exception:  # a handler bug must not take the vehicle down
+            st["handler_errors"] = st.get("handler_errors", 0) + 1
+            log.exception("error handling %s", m.get_type())
+            return 0
+
+    # ------------------------------------------------------------------ handlers
+    def _on_heartbeat(self, m, src_sys, src_comp):
+        self.gcs_seen.add((src_sys, src_comp))
+
+    def _on_ping(self, m, src_sys, src_comp):
+        if m.target_system == 0:  # a request (a reply would target us)
+            self._replies.append(self.telemetry.ping_reply(m.time_usec, m.seq, src_sys, src_comp))
+
+    def _on_timesync(self, m, src_sys, src_comp):
+        if m.tc1 == 0:
+            now_ns = int(self._now_s * 1e9)
+            self._replies.append(self.telemetry.timesync_reply(now_ns, m.ts1))
+
+    def _on_ftp(self, m, src_sys, src_comp):
+        payload = bytes(m.payload)
+        opcode = payload[3] if len(payload) > 3 else 0
+        err = _FTP_ERR_FILE_NOT_FOUND if opcode in _FTP_OPEN_OPCODES else _FTP_ERR_UNKNOWN_COMMAND
+        self.stats["ftp_refused"] = self.stats.get("ftp_refused", 0) + 1
+        self._replies.append(self.telemetry.ftp_nak(payload, src_sys, src_comp, err))
+
+    def _on_command(self, m, src_sys, src_comp):
+        self.stats["commands"] += 1
+        cmd = int(m.command)
+        if m.get_msgId() == _COMMAND_INT:
+            frame = int(m.frame)
+            global_frame = frame in (0, 3, 5, 6, 10, 11)
+            scale = 1e-7 if global_frame else 1.0
+            x = m.x * scale if global_frame else float(m.x)
+            y = m.y * scale if global_frame else float(m.y)
+            p = [m.param1, m.param2, m.param3, m.param4, x, y, m.z]
+        else:
+            p = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
+        result = self._execute_command(cmd, p)
+        self._replies.append(self.telemetry.command_ack(cmd, result, src_sys, src_comp))
+
+    def _execute_command(self, cmd: int, p: list[float]) -> int:
+        sched = self.scheduler
+        if cmd == _CMD_SET_MESSAGE_INTERVAL:
+            if not (math.isfinite(p[0]) and math.isfinite(p[1])):
+                return MAV_RESULT_DENIED
+            ok = sched.set_interval_us(int(p[0]), p[1])
+            return MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED
+        if cmd == _CMD_GET_MESSAGE_INTERVAL:
+            if not math.isfinite(p[0]):
+                return MAV_RESULT_DENIED
+            mid = int(p[0])
+            self._replies.append(self.telemetry.message_interval(mid, sched.interval_us(mid)))
+            return MAV_RESULT_ACCEPTED
+        if cmd == _CMD_REQUEST_MESSAGE:
+            if not math.isfinite(p[0]):
+                return MAV_RESULT_DENIED
+            return MAV_RESULT_ACCEPTED if sched.request_once(int(p[0])) else MAV_RESULT_DENIED
+        if cmd == _CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            sched.request_once(tm.AUTOPILOT_VERSION)
+            return MAV_RESULT_ACCEPTED
+        return int(self.commander.handle_command(self._now_s, cmd, p, self._last_state))
+
+    def _count_setpoint(self, accepted: bool, time_boot_ms: int | None) -> int:
+        if not accepted:
+            self.stats["setpoints_rejected"] += 1
+            return 0
+        self.stats["setpoints"] += 1
+        if time_boot_ms is not None:
+            self.last_setpoint_time_boot_ms = time_boot_ms
+            if self._burst_tb_ms is not None and time_boot_ms == self._burst_tb_ms:
+                self._echo_mode = self._burst_tb_ms != 0 or self._echo_mode
+                self._answered = True
+            elif not self._echo_mode:
+                self._answered = True
+        else:
+            self._answered = True
+        return 1
+
+    def _on_set_attitude_target(self, m, src_sys, src_comp):
+        q = m.q
+        sp = AttitudeSetpoint(
+            quat_wxyz=(q[0], q[1], q[2], q[3]),
+            body_rates_frd_radps=(m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate),
+            thrust_norm=m.thrust,
+            type_mask=m.type_mask,
+            time_boot_ms=m.time_boot_ms,
+        )
+        ok = self.commander.handle_setpoint(self._now_s, sp)
+        return self._count_setpoint(ok, int(m.time_boot_ms))
+
+    def _on_manual_control(self, m, src_sys, src_comp):
+        def axis(v: int, invalid: float) -> float:
+            return invalid if v == _INT16_MAX else v / 1000.0
+
+        sp = ManualSetpoint(
+            x=axis(m.x, 0.0), y=axis(m.y, 0.0), z=axis(m.z, 0.5), r=axis(m.r, 0.0)
+        )
+        ok = self.commander.handle_setpoint(self._now_s, sp)
+        return self._count_setpoint(ok, None)
+
+    # -- parameters
+    def _param_value_frame(self, index: int) -> bytes:
+        pt = self.params
+        name = pt.name_at(index)
+        spec = pt.spec(name)
+        return self.telemetry.param_value(
+            name, pt.wire_value(name), spec.param_type, len(pt), index
+        )
+
+    def _on_param_request_list(self, m, src_sys, src_comp):
+        self._param_queue = deque(range(len(self.params)))
+
+    def _on_param_request_read(self, m, src_sys, src_comp):
+        pt = self.params
+        idx = int(m.param_index)
+        if idx >= 0:
+            if idx >= len(pt):
+                self._text(SEV_WARNING, f"param index {idx} out of range")
+                return
+        else:
+            name = _param_name(m.param_id)
+            if name not in pt:
+                self._text(SEV_WARNING, f"unknown parameter {name}")
+                return
+            idx = pt.index_of(name)
+        self._replies.append(self._param_value_frame(idx))
+
+    def _on_param_set(self, m, src_sys, src_comp):
+        pt = self.params
+        name = _param_name(m.param_id)
+        if name not in pt:
+            self._text(SEV_WARNING, f"unknown parameter {name}")
+            return
+        spec = pt.spec(name)
+        raw = float(m.param_value)
+        if spec.param_type == MAV_PARAM_TYPE_INT32 and 1 <= int(m.param_type) <= 8:
+            value = decode_wire(MAV_PARAM_TYPE_INT32, raw)
+        else:
+            value = raw
+        try:
+            pt.set(name, value)
+        except ParamError as exc:
+            self._text(SEV_WARNING, f"param set rejected: {exc}")
+        self._replies.append(self._param_value_frame(pt.index_of(name)))
+
+    # ------------------------------------------------------------------ output
+    def _text(self, severity: int, text: str) -> None:
+        self._replies.append(self.telemetry.statustext(severity, text))
+
+    def send_statustext(self, severity: int, text: str) -> None:
+        """Queue a STATUSTEXT for the next burst."""
+        self._text(severity, text)
+
+    def _send(self, frames: list[bytes]) -> None:
+        if not frames:
+            return
+        st = self.stats
+        st["tx_packets"] += len(frames)
+        if self.tap is not None:
+            for f in frames:
+                self.tap(f)
+        datagrams = []
+        cur: list[bytes] = []
+        size = 0
+        for f in frames:
+            if size + len(f) > MAX_DATAGRAM and cur:
+                datagrams.append(b"".join(cur))
+                cur, size = [], 0
+            cur.append(f)
+            size += len(f)
+        if cur:
+            datagrams.append(b"".join(cur))
+        for d in datagrams:
+            st["tx_bytes"] += len(d)
+            for link in self.links:
+                link.send(d)
+
+    def flush(self) -> None:
+        """Send queued replies now (outside the tick loop)."""
+        frames = self._replies
+        self._replies = []
+        for _ in range(min(PARAMS_PER_BURST, len(self._param_queue))):
+            frames.append(self._param_value_frame(self._param_queue.popleft()))
+        self._send(frames)
+
+    def publish(
+        self,
+        now_s: float,
+        state: VehicleState,
+        readings: SensorReadings | None = None,
+        crashed: bool = False,
+        resend: bool = False,
+    ) -> None:
+        """Send queued replies, then HEARTBEAT (if due or on a change) and every due stream.
+
+        ``resend=True`` (lockstep start, waiting for a late controller): send queued replies and
+        the previous burst's telemetry again, byte for byte, without advancing the schedule.
+        """
+        self._now_s = now_s
+        if resend:
+            frames = self._replies
+            self._replies = []
+            self._send(frames + self._last_burst)
+            return
+        self._last_state = state
+        c = self.commander
+        for sev, text in c.pop_statustexts():
+            self._text(sev, text)
+        if c.change_seq != self._seen_change_seq:
+            self._seen_change_seq = c.change_seq
+            self.scheduler.force(tm.HEARTBEAT)
+        if now_s >= self._next_report_s:
+            self._next_report_s = now_s + self.report_interval_s
+            self._report_drops()
+        self.telemetry.update_readings(now_s, readings)
+        frames = self._replies
+        self._replies = []
+        for _ in range(min(PARAMS_PER_BURST, len(self._param_queue))):
+            frames.append(self._param_value_frame(self._param_queue.popleft()))
+        due = self.scheduler.due(now_s)
+        burst = self.telemetry.encode(due, now_s, state)
+        self._last_burst = burst
+        frames.extend(burst)
+        if due and due[-1] == tm.LOCAL_POSITION_NED:
+            self._burst_tb_ms = int(now_s * 1000.0 + 0.5) & 0xFFFFFFFF
+            self._answered = False
+        self._send(frames)
+
+    def _report_drops(self) -> None:
+        total = sum(self.stats[k] for k in DROP_COUNTERS)
+        if total == self._reported_drops:
+            return
+        self._reported_drops = total
+        parts = [f"{k} {self.stats[k]}" for k in DROP_COUNTERS if self.stats[k]]
+        line = "mavlink rx dropped: " + ", ".join(parts)
+        log.info(line)
+        self._text(SEV_NOTICE, line[:50])
+
+    # ------------------------------------------------------------------ lockstep
+    def wait_for_setpoint(self, now_s: float, timeout_wall_s: float) -> bool:
+        """Block (in select) until a setpoint answers the last burst, or the wall timeout.
+
+        A setpoint answers the burst when its time_boot_ms echoes the burst's; until the peer has
+        been seen echoing, any accepted setpoint counts (e.g. MAVSDK). Other input is dispatched
+        while waiting. Returns False on timeout.
+        """
+        self.poll(now_s)
+        if self._answered:
+            return True
+        deadline = time.monotonic() + timeout_wall_s
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return False
+            fds = [fd for link in self.links for fd in link.filenos()]
+            try:
+                ready, _, _ = select.select(fds, [], [], remaining)
+            except (OSError, ValueError):
+                ready = fds
+                time.sleep(min(remaining, 0.001))
+            if ready:
+                self.poll(now_s)
+                if self._answered:
+                    return True
+
+    def setpoints_received(self) -> int:
+        """Accepted setpoints (SET_ATTITUDE_TARGET + MANUAL_CONTROL) since start."""
+        return self.stats["setpoints"]
+
+    @property
+    def answered(self) -> bool:
+        return self._answered
+
+    def close(self) -> None:
+        for link in self.links:
+            with contextlib.suppress(OSError):
+                link.close()
+        self.links = []
+
+    def __enter__(self) -> VehicleServer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _param_name(raw) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).split("\x00", 1)[0]

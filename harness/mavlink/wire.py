@@ -1,0 +1,131 @@
+"""Fast MAVLink 2 framing for the vehicle's outgoing messages.
+
+pymavlink's ``MAVLink_message.pack`` builds a header object, a bytearray and a Python CRC object
+per message. For the telemetry hot path we build the frame directly: the payload comes from the
+message class's own ``struct.Struct`` (wire order, arrays flattened), the CRC from pymavlink's
+``x25crc`` (which uses ``fastcrc`` when installed), and signing follows pymavlink's
+``sign_packet`` byte for byte (link id, 48-bit timestamp in 10 us units since 2015-01-01,
+first 6 bytes of SHA-256(key + frame)). Tests check the bytes against pymavlink's own packer.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import struct
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+try:  # pymavlink picks fastcrc when available; use the raw function to skip the object
+    import fastcrc
+
+    _mcrf4xx = fastcrc.crc16.mcrf4xx
+
+    def _crc(buf: bytes) -> int:
+        return _mcrf4xx(buf, 0xFFFF)
+
+except Exception:  # pragma: no cover - fallback without fastcrc
+
+    def _crc(buf: bytes) -> int:
+        return mavlink.x25crc(buf).crc
+
+
+_SIGN_EPOCH_S = 1420070400  # 2015-01-01, MAVLink signing timestamp epoch
+_HDR = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid lo16, hi8
+_CRC = struct.Struct("<H")
+_SIGN = struct.Struct("<BQ")
+
+
+def signing_timestamp_now() -> int:
+    """MAVLink signing timestamp for the current wall time (10 us units since 2015)."""
+    return int((max(time.time(), _SIGN_EPOCH_S) - _SIGN_EPOCH_S) * 100_000)
+
+
+class MessageType:
+    """Pre-computed facts for packing one message type."""
+
+    __slots__ = ("crc_extra", "msg_id", "name", "struct", "tail")
+
+    def __init__(self, msg_cls: type) -> None:
+        self.msg_id = int(msg_cls.id)
+        self.crc_extra = int(msg_cls.crc_extra)
+        self.struct = msg_cls.unpacker  # struct.Struct in wire order
+        self.name = msg_cls.msgname
+        self.tail = bytes([self.crc_extra])
+
+
+_TYPES: dict[int, MessageType] = {}
+
+
+def message_type(msg_id: int) -> MessageType:
+    t = _TYPES.get(msg_id)
+    if t is None:
+        t = _TYPES[msg_id] = MessageType(mavlink.mavlink_map[msg_id])
+    return t
+
+
+class Framer:
+    """Frames payloads as MAVLink 2 packets from one (system, component), optionally signed."""
+
+    def __init__(
+        self,
+        system_id: int = 1,
+        component_id: int = 1,
+        signing_key: bytes | None = None,
+        link_id: int = 0,
+        initial_timestamp: int | None = None,
+    ) -> None:
+        self.system_id = system_id
+        self.component_id = component_id
+        self.seq = 0
+        self.signing_key = signing_key
+        self.link_id = link_id
+        self.timestamp = signing_timestamp_now() if initial_timestamp is None else initial_timestamp
+        self.packets = 0
+
+    def pack(self, mtype: MessageType, *values) -> bytes:
+        """Frame one message; ``values`` in wire order with arrays flattened."""
+        payload = mtype.struct.pack(*values)
+        n = len(payload)
+        while n > 1 and payload[n - 1] == 0:  # MAVLink 2 trailing-zero truncation
+            n -= 1
+        if n != len(payload):
+            payload = payload[:n]
+        signed = self.signing_key is not None
+        msg_id = mtype.msg_id
+        hdr = _HDR.pack(
+            0xFD,
+            n,
+            1 if signed else 0,
+            0,
+            self.seq,
+            self.system_id,
+            self.component_id,
+            msg_id & 0xFFFF,
+            msg_id >> 16,
+        )
+        self.seq = (self.seq + 1) & 0xFF
+        self.packets += 1
+        body = hdr + payload
+        frame = body + _CRC.pack(_crc(body[1:] + mtype.tail))
+        if signed:
+            frame += _SIGN.pack(self.link_id, self.timestamp)[:7]
+            frame += hashlib.sha256(self.signing_key + frame).digest()[:6]
+            self.timestamp += 1
+        return frame
+
+    def pack_msg(self, msg) -> bytes:
+        """Frame a pymavlink message object (slow path, for rare messages): uses its own pack."""
+        mav = mavlink.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
+        mav.seq = self.seq
+        if self.signing_key is not None:
+            mav.signing.secret_key = self.signing_key
+            mav.signing.sign_outgoing = True
+            mav.signing.link_id = self.link_id
+            mav.signing.timestamp = self.timestamp
+        out = msg.pack(mav)
+        self.seq = (self.seq + 1) & 0xFF
+        self.packets += 1
+        if self.signing_key is not None:
+            self.timestamp = mav.signing.timestamp
+        return out
