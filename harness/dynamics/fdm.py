@@ -11,6 +11,7 @@ bound ``get_double_value`` / ``set_double_value`` methods (measured ~0.16 us per
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -93,6 +94,42 @@ class FdmConfig:
     origin_lat_deg: float = 52.5134  # start point (ground level)
     origin_lon_deg: float = 13.3266
     origin_alt_msl_m: float = 50.0
+
+
+_STATE_FIELDS = tuple(f.name for f in dataclasses.fields(VehicleState))
+_FAST_FIELDS = (
+    "time_s", "pos_ned_m", "vel_ned_mps", "accel_ned_mps2", "quat_wxyz", "euler_rad",
+    "rates_frd_radps", "specific_force_frd_mps2", "agl_m", "lat_deg", "lon_deg", "alt_msl_m",
+    "motor_cmd_norm", "thrust_n", "ground_effect_gain", "on_ground", "extra",
+)  # fmt: skip
+
+
+def _make_state_builder():
+    """A VehicleState constructor ~5x faster than the frozen dataclass' __init__.
+
+    VehicleState is a frozen, slotted dataclass: its generated __init__ goes through
+    object.__setattr__ per field (~9 us per state here). Writing the slots through their member
+    descriptors gives the identical object. Falls back to the normal constructor if the class
+    layout is not what this expects (e.g. fields added to state.py).
+    """
+    descriptors = [VehicleState.__dict__.get(name) for name in _FAST_FIELDS]
+    if _STATE_FIELDS != _FAST_FIELDS or not all(
+        type(d).__name__ == "member_descriptor" for d in descriptors
+    ):
+        return lambda *values: VehicleState(*values)
+    setters = tuple(d.__set__ for d in descriptors)
+    new = object.__new__
+
+    def build(*values):
+        obj = new(VehicleState)
+        for setter, value in zip(setters, values, strict=True):
+            setter(obj, value)
+        return obj
+
+    return build
+
+
+_build_state = _make_state_builder()
 
 
 def _finite(name: str, value: float) -> float:
@@ -199,7 +236,10 @@ class QuadrotorFdm:
         self._ecef0 = np.array([g(n)() for n in P_ECEF]) * FT_TO_M
         lat0 = math.radians(g(P_LAT)())
         lon0 = math.radians(g(P_LON)())
-        self._c_ecef_ned = ecef_to_ned_matrix(lat0, lon0)
+        self._c_ecef_ned = tuple(
+            tuple(float(v) for v in row) for row in ecef_to_ned_matrix(lat0, lon0)
+        )
+        self._ecef0_t = tuple(float(v) for v in self._ecef0)
         self.last_command: InnerLoopCommand = InnerLoopCommand()
 
     # ---- time ---------------------------------------------------------------------------
@@ -284,8 +324,15 @@ class QuadrotorFdm:
             lat, lon, alt, m1, m2, m3, m4, prop_fz, ge_force, ge_gain,
         ) = (f() for f in self._get)  # fmt: skip
         c = self._c_ecef_ned
-        d = np.array((ex, ey, ez)) * FT_TO_M - self._ecef0
-        pos = c @ d
+        x0, y0, z0 = self._ecef0_t
+        dx, dy, dz = ex * FT_TO_M - x0, ey * FT_TO_M - y0, ez * FT_TO_M - z0
+        pos = np.array(
+            (
+                c[0][0] * dx + c[0][1] * dy + c[0][2] * dz,
+                c[1][0] * dx + c[1][1] * dy + c[1][2] * dz,
+                c[2][0] * dx + c[2][1] * dy + c[2][2] * dz,
+            )
+        )
         # quaternion body -> NED from JSBSim's ZYX Euler angles
         cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
         cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
@@ -309,21 +356,22 @@ class QuadrotorFdm:
             if f() != 0.0:
                 on_ground = True
                 break
-        return VehicleState(
-            time_s=self._get_time(),
-            pos_ned_m=pos,
-            vel_ned_mps=np.array((vn * FT_TO_M, ve * FT_TO_M, vd * FT_TO_M)),
-            accel_ned_mps2=np.array((an, ae, ad)),
-            quat_wxyz=np.array((w, x, y, z)),
-            euler_rad=np.array((phi, theta, psi - 2.0 * math.pi if psi > math.pi else psi)),
-            rates_frd_radps=np.array((p, q, r)),
-            specific_force_frd_mps2=np.array((fx, fy, fz)),
-            agl_m=agl * FT_TO_M,
-            lat_deg=lat,
-            lon_deg=lon,
-            alt_msl_m=alt * FT_TO_M,
-            motor_cmd_norm=np.array((m1, m2, m3, m4)),
-            thrust_n=(ge_force - prop_fz) * LBF_TO_N,
-            ground_effect_gain=ge_gain,
-            on_ground=on_ground,
+        return _build_state(
+            self._get_time(),
+            pos,
+            np.array((vn * FT_TO_M, ve * FT_TO_M, vd * FT_TO_M)),
+            np.array((an, ae, ad)),
+            np.array((w, x, y, z)),
+            np.array((phi, theta, psi - 2.0 * math.pi if psi > math.pi else psi)),
+            np.array((p, q, r)),
+            np.array((fx, fy, fz)),
+            agl * FT_TO_M,
+            lat,
+            lon,
+            alt * FT_TO_M,
+            np.array((m1, m2, m3, m4)),
+            (ge_force - prop_fz) * LBF_TO_N,
+            ge_gain,
+            on_ground,
+            {},
         )
