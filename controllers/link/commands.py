@@ -5,8 +5,10 @@ returns what must be (re)sent at vehicle time ``t_s`` — the session sends thos
 setpoint — and :meth:`CommandManager.on_ack` settles them when COMMAND_ACK arrives. Retries and
 timeouts are counted in vehicle time, so a paused or sped-up simulation behaves identically.
 
-At most one command per command id is outstanding (COMMAND_ACK only names the command id); a new
-submit with the same id replaces the old one, which ends as ``SUPERSEDED``.
+At most one command per command id is in flight, because COMMAND_ACK only names the command id:
+further commands with the same id wait in a FIFO (e.g. one SET_MESSAGE_INTERVAL per stream) and
+go out when the previous one is settled; ``submit(..., replace=True)`` instead supersedes what is
+queued or in flight for that id (e.g. a new ARM), which then ends as ``SUPERSEDED``.
 """
 
 from __future__ import annotations
@@ -77,17 +79,24 @@ class CommandManager:
         self.max_attempts = max_attempts
         self.in_progress_timeout_s = in_progress_timeout_s
         self._outstanding: dict[int, PendingCommand] = {}
+        self._waiting: dict[int, list[PendingCommand]] = {}
         self.finished: list[PendingCommand] = []
         self.retries = 0
         self.unmatched_acks = 0
 
-    def submit(self, spec: CommandSpec) -> PendingCommand:
-        old = self._outstanding.pop(spec.command_id, None)
-        if old is not None:
-            old.state = CommandState.SUPERSEDED
-            self.finished.append(old)
+    def submit(self, spec: CommandSpec, replace: bool = True) -> PendingCommand:
+        cid = spec.command_id
         pc = PendingCommand(spec)
-        self._outstanding[spec.command_id] = pc
+        if replace:
+            for old in [self._outstanding.pop(cid, None), *self._waiting.pop(cid, [])]:
+                if old is not None:
+                    old.state = CommandState.SUPERSEDED
+                    self.finished.append(old)
+            self._outstanding[cid] = pc
+        elif cid in self._outstanding:
+            self._waiting.setdefault(cid, []).append(pc)
+        else:
+            self._outstanding[cid] = pc
         return pc
 
     def busy(self) -> bool:
@@ -96,8 +105,14 @@ class CommandManager:
     def _finish(self, pc: PendingCommand, state: CommandState, t_s: float) -> None:
         pc.state = state
         pc.done_s = t_s
-        self._outstanding.pop(pc.spec.command_id, None)
+        cid = pc.spec.command_id
+        self._outstanding.pop(cid, None)
         self.finished.append(pc)
+        queue = self._waiting.get(cid)
+        if queue:
+            self._outstanding[cid] = queue.pop(0)
+            if not queue:
+                del self._waiting[cid]
 
     def due(self, t_s: float) -> list[tuple[PendingCommand, int]]:
         """Commands to send now as (command, confirmation); expires those out of attempts."""

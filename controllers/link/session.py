@@ -432,7 +432,7 @@ class Session:
             self._yaw_hold = float(est.euler_rad[2])
             self._enter(Phase.STARTING)
             for spec in self.flavor.stream_requests(self.cfg.control_rate_hz):
-                self._stream_cmds.append(self.cmds.submit(spec))
+                self._stream_cmds.append(self.cmds.submit(spec, replace=False))
         elif t - self.last_hb_vehicle_s > self.cfg.link_timeout_s:
             raise LinkLostError(
                 f"no HEARTBEAT for {t - self.last_hb_vehicle_s:.1f} s of vehicle time"
@@ -459,9 +459,16 @@ class Session:
     def _send_setpoint(self, time_boot_ms: int, cmd: AttitudeThrust) -> None:
         q = euler_to_quat(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad)
         self.conn.mav.set_attitude_target_send(
-            time_boot_ms, self.target_system, self.target_component, TYPE_MASK_ATTITUDE_THRUST,
-            q, 0.0, 0.0, 0.0, cmd.thrust_norm, (0.0, 0.0, 0.0),
-        )  # fmt: skip
+            time_boot_ms,
+            self.target_system,
+            self.target_component,
+            TYPE_MASK_ATTITUDE_THRUST,
+            q,
+            0.0,
+            0.0,
+            0.0,
+            cmd.thrust_norm,
+        )  # fmt: skip  (no thrust_body: not in every dialect; a 10th positional = force_mavlink1)
         self.setpoints_sent += 1
 
     def _idle(self) -> AttitudeThrust:
