@@ -188,5 +188,5 @@ def test_wrapper_overhead_small():
             f.step(10)
             f.state()
         best_tick = min(best_tick, time.perf_counter() - t)
-    overhead_us = (best_tick - best_raw) / n * 1e6
-    assert overhead_us < 60.0, overhead_us
+    # target: < 100 us per tick where 10 raw steps cost ~65 us; relative, so machine load cancels
+    assert best_tick < 1.7 * best_raw, (best_tick / n * 1e6, best_raw / n * 1e6)
