@@ -44,6 +44,11 @@ def _mark_events(
         ax.axvline(t, color="0.4", ls=":", lw=1, label=label)
 
 
+def _legend(ax: Any) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize="small")
+
+
 def truth_event_marks(data: RunData) -> list[tuple[float, str]]:
     """(time, label) of every non-empty entry of truth.csv's ``event`` column."""
     ev = data.truth.get("event")
@@ -84,7 +89,7 @@ def write_plots(
     ax.set_xlabel("sim time [s]")
     ax.set_ylabel("altitude [m]")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _legend(ax)
     save(fig, "altitude")
 
     # thrust
@@ -100,7 +105,7 @@ def write_plots(
     ax.set_xlabel("sim time [s]")
     ax.set_ylabel("normalised [0..1]")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _legend(ax)
     save(fig, "thrust")
 
     # attitude
@@ -119,7 +124,7 @@ def write_plots(
         _mark_events(ax, events, marks)
         ax.set_ylabel(f"{name.split('_')[0]} [deg]")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        _legend(ax)
     axes[-1].set_xlabel("sim time [s]")
     save(fig, "attitude")
 
@@ -133,7 +138,7 @@ def write_plots(
         _mark_events(ax, events, marks)
         ax.set_ylabel(f"{name.split('_')[0]} [m]")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        _legend(ax)
     axes[-1].set_xlabel("sim time [s]")
     save(fig, "lateral")
     return written

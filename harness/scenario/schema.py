@@ -402,7 +402,7 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
     for key in data:
         if key in SCENARIO_KEYS:
             raise v.error((key,), f"'{key}' belongs in the [scenario] table")
-    v.table(data, (), TOP_KEYS, ("scenario", "controller"))
+    v.table(data, (), TOP_KEYS, ("scenario",))
 
     sc = v.table(data["scenario"], ("scenario",), SCENARIO_KEYS, ("name", "duration_s"))
     name = v.string(sc["name"], ("scenario", "name"), pattern=r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
@@ -486,6 +486,7 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
             f"control_hz ({vehicle.control_hz:g})",
         )
 
+    v.table(data, (), TOP_KEYS, ("controller",))
     ctl = v.table(data["controller"], ("controller",), ("command", "schedule_flag"), ("command",))
     argv = _parse_command(v, ctl["command"], ("controller", "command"))
     schedule_flag = ctl.get("schedule_flag")
