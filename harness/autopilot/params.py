@@ -214,7 +214,7 @@ PX4_DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _i("SYS_FAILURE_EN", 0, 0, 1, "Enable MAV_CMD_INJECT_FAILURE"),
     _i("SYS_AUTOSTART", 4001, 0, 9999999, "Airframe (4001 generic quadrotor x)"),
     # --- multicopter position control (our internal HOLD/LAND/TAKEOFF controller) ----------
-    _f("MPC_THR_HOVER", 0.65, 0.1, 0.9, "Hover thrust (initial value of the online estimate)"),
+    _f("MPC_THR_HOVER", 0.63, 0.1, 0.9, "Hover thrust (initial value of the online estimate)"),
     _i("MPC_USE_HTE", 1, 0, 1, "Estimate hover thrust online"),
     _f("MPC_THR_MIN", 0.4, 0.0, 0.9,
        "Thrust at the edge of the aircraft's dead band (no lift below)"),
