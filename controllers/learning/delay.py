@@ -33,7 +33,9 @@ class DelayEstimate:
 
     def profile(self) -> str:
         """A one-line report of the correlation profile, e.g. for logs."""
-        cells = ", ".join(f"{k}:{c:+.2f}" for k, c in zip(self.lags, self.correlations, strict=True))
+        cells = ", ".join(
+            f"{k}:{c:+.2f}" for k, c in zip(self.lags, self.correlations, strict=True)
+        )
         return f"T = {self.lag} (r = {self.peak:+.3f}); lag:corr {cells}"
 
 
@@ -60,9 +62,7 @@ def bump_sequence(
     return seq
 
 
-def lagged_correlations(
-    command: np.ndarray, response: np.ndarray, lags: np.ndarray
-) -> np.ndarray:
+def lagged_correlations(command: np.ndarray, response: np.ndarray, lags: np.ndarray) -> np.ndarray:
     """Pearson correlation between command[t] and response[t + lag] for each lag."""
     command = np.asarray(command, dtype=float).ravel()
     response = np.asarray(response, dtype=float).ravel()

@@ -47,6 +47,7 @@ class ExploratoryHebbian:
         self.n_outputs = n_outputs
         self.lags = config.lags
         self._len = max(self.lags) + 1
+        self._min_lag = min(self.lags)
         self._r = np.zeros((self._len, n_units))
         self._y = np.zeros((self._len, n_outputs))
         self._ybar_buf = np.zeros((self._len, n_outputs))
@@ -93,9 +94,9 @@ class ExploratoryHebbian:
             etas *= np.clip(1.0 - norms / c.weight_norm_bound, 0.0, 1.0)
         return etas
 
-    def learn(self, reward: float | np.ndarray, w_out: np.ndarray, eta: float | None = None) -> (
-        np.ndarray
-    ):
+    def learn(
+        self, reward: float | np.ndarray, w_out: np.ndarray, eta: float | None = None
+    ) -> np.ndarray:
         """One EH update of ``w_out`` (Y x N, modified in place) from the reward P_t.
 
         ``reward``: scalar (shared by all channels) or (Y,). ``eta``: the scheduled rate (``None``
@@ -103,20 +104,25 @@ class ExploratoryHebbian:
         those pushed T steps before the *next* push, i.e. the action whose consequence the
         current observation shows. Returns the modulator M_t (Y,)."""
         c = self.config
-        p = np.broadcast_to(np.asarray(reward, dtype=float), (self.n_outputs,))
+        p = np.asarray(reward, dtype=float)
+        if p.shape != (self.n_outputs,):
+            p = np.full(self.n_outputs, float(p)) if p.ndim == 0 else p.reshape(self.n_outputs)
         self.modulator = (p > self.pbar).astype(float)
         self.last_dw_norm = 0.0
-        usable = [k for k in self.lags if 1 <= k <= self.n_pushed]
-        if eta != 0.0 and usable and np.any(self.modulator):
+        if eta != 0.0 and self.n_pushed >= self._min_lag and self.modulator.any():
             etas = self.current_eta(eta, w_out) * self.modulator
-            dw = np.zeros_like(w_out)
+            usable = [k for k in self.lags if k <= self.n_pushed]
+            scale = 1.0 / len(usable)
+            dw_sq = 0.0
             for lag in usable:
                 j = (self.n_pushed - lag) % self._len
-                dy = self._y[j] - self._ybar_buf[j]
-                dw += np.outer(etas * dy, self._r[j])
-            dw /= len(usable)
-            w_out += dw
-            self.last_dw_norm = float(np.linalg.norm(dw))
+                coef = etas * (self._y[j] - self._ybar_buf[j]) * scale
+                r = self._r[j]
+                for i in range(self.n_outputs):
+                    if coef[i] != 0.0:
+                        w_out[i] += coef[i] * r
+                dw_sq += float(coef @ coef) * float(r @ r)
+            self.last_dw_norm = dw_sq**0.5  # exact for one lag, an upper-bound proxy for several
         if eta != 0.0:
             self.n_updates += 1
         self.pbar *= c.alpha

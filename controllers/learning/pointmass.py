@@ -52,9 +52,20 @@ class PointMassConfig:
         (T/W 2.4), one step of motor lag, accel noise 0.05, ground effect 10 % near the floor."""
         hover_u, db, g = 0.65, 0.4, 9.81
         base = PointMassConfig(
-            dim=1, dt=1.0 / 36.0, mass=1.0, friction=0.02, u_min=0.0, u_max=1.0, lag_steps=1,
-            accel_noise=0.05, gravity=g, dead_band=db, thrust_gain=g * (1 - db) / (hover_u - db),
-            ground=True, ground_effect=0.1, ge_height=0.3,
+            dim=1,
+            dt=1.0 / 36.0,
+            mass=1.0,
+            friction=0.02,
+            u_min=0.0,
+            u_max=1.0,
+            lag_steps=1,
+            accel_noise=0.05,
+            gravity=g,
+            dead_band=db,
+            thrust_gain=g * (1 - db) / (hover_u - db),
+            ground=True,
+            ground_effect=0.1,
+            ge_height=0.3,
         )
         return replace(base, **changes)  # type: ignore[arg-type]
 
@@ -90,7 +101,8 @@ class PointMass:
 
     def step(self, u: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         c = self.config
-        self._queue.append(np.broadcast_to(np.asarray(u, dtype=float), (c.dim,)).copy())
+        u_arr = np.array(u, dtype=float, ndmin=1)
+        self._queue.append(u_arr if u_arr.shape == (c.dim,) else np.full(c.dim, u_arr[0]))
         u_now = self._queue.popleft()
         a = self.force(u_now) / c.mass
         a[-1] -= c.gravity
@@ -122,7 +134,7 @@ class HoverLog:
     def test_rmse(self, setpoint: float, last_s: float | None = None, hz: float = 36.0) -> float:
         alt = self.altitude[self.phase_mask(Phase.TESTING)]
         if last_s is not None:
-            alt = alt[-round(last_s * hz):]
+            alt = alt[-round(last_s * hz) :]
         return rmse(alt, setpoint)
 
 

@@ -72,8 +72,12 @@ class PiBB:
             self.best_cost = float(j[best])
             self.best_theta = self._samples[best].copy()
         self.history.append(
-            {"update": self.n_updates, "sigma": self.sigma, "min": float(j.min()),
-             "mean": float(j.mean())}
+            {
+                "update": self.n_updates,
+                "sigma": self.sigma,
+                "min": float(j.min()),
+                "mean": float(j.mean()),
+            }
         )
         self.sigma = max(self.config.sigma_min, self.sigma * self.config.sigma_decay)
         self._samples = None
@@ -96,9 +100,7 @@ class DiagonalCma:
     Population 4 + floor(3 ln n) by default; sigma0 in parameter units. Import is lazy so the
     rest of the package works without ``cma``."""
 
-    def __init__(
-        self, theta0: np.ndarray, config: CmaConfig, rng: np.random.Generator
-    ) -> None:
+    def __init__(self, theta0: np.ndarray, config: CmaConfig, rng: np.random.Generator) -> None:
         try:
             import cma
         except ImportError as exc:  # pragma: no cover - depends on the environment

@@ -38,7 +38,9 @@ class SensorimotorPrimitive:
     ) -> None:
         self.config = config
         res_rng, eh_rng = rng.spawn(2)
-        self.reservoir = reservoir if reservoir is not None else Reservoir(config.reservoir, res_rng)
+        self.reservoir = (
+            reservoir if reservoir is not None else Reservoir(config.reservoir, res_rng)
+        )
         if self.reservoir.config != config.reservoir:
             raise ValueError("reservoir configuration differs from config.reservoir")
         rc = config.reservoir
@@ -118,3 +120,42 @@ class SensorimotorPrimitive:
         prim = cls(config, rng, reservoir=reservoir)
         prim.frozen = frozen
         return prim
+
+
+def hover_config(
+    n_units: int = 100,
+    delay_steps: int = 2,
+    thrust_offset: float = 0.5,
+    annealed: bool = True,
+    **schedule: object,
+) -> PrimitiveConfig:
+    """The vertical-axis (hover) primitive: inputs (p [m], v [m/s], a [m/s^2], up positive),
+    one thrust readout in [0, 1] on top of ``thrust_offset``.
+
+    Tuned on the quadrotor-like point mass (``PointMassConfig.quad_hover``; measured numbers in
+    the package report): input scales (0.3 m, 1 m/s, 5 m/s^2) so that a few decimetres of
+    altitude error move the reservoir state as much as the other inputs -- without it the learned
+    readout has too little position gain and, once frozen, hovers tens of centimetres off the
+    setpoint; eta 2e-4 (N = 100; scaled by 100/N so the readout changes at the same rate for
+    other N); exploration sigma 0.15.
+
+    ``annealed=True`` (our default, a deviation from the paper's constant eta, using the authors'
+    code option): eta_t = eta_0 / (1 + t / 4000) -- the learner's integral-like tracking fades
+    during learning so the frozen readout holds the setpoint by itself (test RMSE about halves).
+    """
+    from .config import HebbianConfig, ReservoirConfig, ScheduleConfig
+
+    return PrimitiveConfig(
+        reservoir=ReservoirConfig(n_units=n_units, n_inputs=3, n_outputs=1),
+        hebbian=HebbianConfig(
+            eta=2e-4 * 100.0 / n_units,
+            exploration_sigma=0.15,
+            delay_steps=delay_steps,
+            anneal_steps=4000.0 if annealed else None,
+        ),
+        schedule=ScheduleConfig(**schedule),  # type: ignore[arg-type]
+        output_offset=(thrust_offset,),
+        output_min=(0.0,),
+        output_max=(1.0,),
+        input_scales=(0.3, 1.0, 5.0),
+    )

@@ -232,8 +232,15 @@ class Reservoir:
             arrays = {name: np.array(data[name], dtype=float) for name in files & known}
         n, u, y = config.n_units, config.n_inputs, config.n_outputs
         shapes = {
-            "W_res": (n, n), "W_in": (n, u), "W_f": (n, y), "W_bias": (n,), "W_out": (y, n),
-            "lam": (), "x": (n,), "r": (n,), "z_fb": (y,),
+            "W_res": (n, n),
+            "W_in": (n, u),
+            "W_f": (n, y),
+            "W_bias": (n,),
+            "W_out": (y, n),
+            "lam": (),
+            "x": (n,),
+            "r": (n,),
+            "z_fb": (y,),
         }
         for name, shape in shapes.items():
             if name in arrays and arrays[name].shape != shape:

@@ -30,7 +30,7 @@ def axis_reward(accel: np.ndarray, position: np.ndarray, setpoint: np.ndarray) -
 
 def negative_squared_error(position: float, setpoint: float) -> float:
     """A dense alternative reward, -(p_d - p)^2 (authors' code: perf = -(z - target)^2)."""
-    return -float(setpoint - position) ** 2
+    return -(float(setpoint - position) ** 2)
 
 
 def rmse(values: np.ndarray, setpoint: float | np.ndarray) -> float:
