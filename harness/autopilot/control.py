@@ -69,8 +69,8 @@ class PositionController:
             vz_sp += p["MPC_Z_P"] * (pos_sp_ned_m[2] - float(pos[2]))
         vz_sp = _clamp(vz_sp, -p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"])
         ez = vz_sp - float(vel[2])
-        if integrate and p["MPC_USE_HTE"] >= 1:
-            self._i_acc_down = _clamp(self._i_acc_down + p["MPC_Z_VEL_I_ACC"] * ez * dt, -5.0, 5.0)
+        if integrate and p["MPC_USE_HTE"] >= 1 and abs(ez) < 1.0:  # conditional anti-windup
+            self._i_acc_down = _clamp(self._i_acc_down + p["MPC_Z_VEL_I_ACC"] * ez * dt, -3.0, 3.0)
         a_down = p["MPC_Z_VEL_P_ACC"] * ez + self._i_acc_down
 
         # horizontal
