@@ -35,7 +35,7 @@ def synthetic(
         "east_m": east_fn(t),
         "down_m": -alt,
         "alt_m": alt,
-        "agl_m": alt + 0.1,
+        "agl_m": alt.copy(),
         "roll_rad": np.zeros_like(t),
         "pitch_rad": np.zeros_like(t),
         "on_ground": (alt < 0.01).astype(float),
@@ -75,10 +75,15 @@ def test_rmse_alt_with_known_sine():
     assert value("max_abs_alt_err_m", data, (30.0, 90.0)) == pytest.approx(amp, rel=1e-3)
 
 
-def test_alt_from_down_when_no_alt_column():
-    cols = synthetic(alt_fn=lambda t: np.full_like(t, 2.5))
+def test_alt_reference_agl_or_origin():
+    cols = synthetic(alt_fn=lambda t: np.full_like(t, 1.94), agl_m=lambda t: np.full_like(t, 2.01))
+    assert value("rmse_alt_m", data_of(cols)) == pytest.approx(0.01)  # default: AGL
+    origin = RunData(cols, SetpointSchedule.constant(2.0), DURATION, alt_reference="origin")
+    assert value("rmse_alt_m", origin) == pytest.approx(0.06)
     del cols["alt_m"]
-    assert value("rmse_alt_m", data_of(cols)) == pytest.approx(0.5)
+    assert value("rmse_alt_m", origin) == pytest.approx(0.06)  # from down_m
+    del cols["agl_m"]
+    assert value("rmse_alt_m", data_of(cols)) == pytest.approx(0.06)  # no AGL column: origin
 
 
 def test_lateral_metrics():

@@ -261,7 +261,7 @@ def launch(
     on_progress: ProgressHook | None = None,
     python: str = sys.executable,
     bind_timeout_s: float = 30.0,
-    stop_grace_s: float = 3.0,
+    stop_grace_s: float = 1.0,
     vehicle_prefix: list[str] | None = None,
 ) -> LaunchResult:
     """Run both processes to completion; never raises for process failures (see ``failures``)."""
@@ -332,7 +332,7 @@ def launch(
 
             bar = tqdm(
                 total=round(scenario.duration_s, 3), unit="sim s", file=sys.stderr,
-                desc=scenario.name, dynamic_ncols=True,
+                desc=scenario.name, dynamic_ncols=True, mininterval=0.5,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} sim s "
                            "[{elapsed}{postfix}]",
             )  # fmt: skip

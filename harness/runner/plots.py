@@ -79,12 +79,14 @@ def write_plots(
 
     # altitude vs setpoint
     fig, (ax,) = _figure()
+    ref = "height above ground" if data.alt_reference == "agl" else "up from start point"
     with contextlib.suppress(MissingData):
-        ax.plot(t, data.alt_m(), label="altitude (truth)")
+        ax.plot(t, data.alt_m(), label=f"altitude, {ref} (truth)")
     ax.step(t, sp_alt, where="post", color="k", ls="--", lw=1, label="setpoint")
-    agl = _col(data, "agl_m")
-    if agl is not None:
-        ax.plot(t, agl, lw=0.8, alpha=0.6, label="AGL")
+    other = _col(data, "alt_m" if data.alt_reference == "agl" else "agl_m")
+    if other is not None:
+        name = "up from start point" if data.alt_reference == "agl" else "height above ground"
+        ax.plot(t, other, lw=0.8, alpha=0.6, label=name)
     _mark_events(ax, events, marks)
     ax.set_xlabel("sim time [s]")
     ax.set_ylabel("altitude [m]")

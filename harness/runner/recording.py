@@ -56,7 +56,13 @@ def load_run_data(scenario: Scenario, paths: RunPaths) -> RunData:
             controller = read_csv_columns(paths.controller_csv)
         except (OSError, UnicodeDecodeError):
             controller = None
-    return RunData(truth, scenario.setpoints, scenario.duration_s, controller)
+    return RunData(
+        truth,
+        scenario.setpoints,
+        scenario.duration_s,
+        controller,
+        alt_reference=scenario.alt_reference,
+    )
 
 
 def evaluate(scenario: Scenario, paths: RunPaths) -> Evaluation:

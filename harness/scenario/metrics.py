@@ -147,6 +147,9 @@ class RunData:
     duration_s: float
     controller: dict[str, np.ndarray] | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
+    #: what setpoint altitudes mean: "agl" = height of the CG above ground (truth ``agl_m``, what
+    #: ``fly pid --setpoint-alt`` holds), "origin" = up from the start point (truth ``alt_m``)
+    alt_reference: str = "agl"
 
     @classmethod
     def from_files(
@@ -155,11 +158,18 @@ class RunData:
         setpoints: SetpointSchedule,
         duration_s: float,
         controller_csv: Path | None = None,
+        alt_reference: str = "agl",
     ) -> RunData:
         controller = None
         if controller_csv is not None and Path(controller_csv).is_file():
             controller = read_csv_columns(controller_csv)
-        return cls(read_csv_columns(truth_csv), setpoints, duration_s, controller)
+        return cls(
+            read_csv_columns(truth_csv),
+            setpoints,
+            duration_s,
+            controller,
+            alt_reference=alt_reference,
+        )
 
     def column(self, *names: str) -> np.ndarray:
         for name in names:
@@ -178,6 +188,9 @@ class RunData:
         return self.numeric("time_s", "t_s")
 
     def alt_m(self) -> np.ndarray:
+        """The altitude the setpoints refer to (see ``alt_reference``)."""
+        if self.alt_reference == "agl" and "agl_m" in self.truth:
+            return self.numeric("agl_m")
         if "alt_m" in self.truth:
             return self.numeric("alt_m")
         return -self.numeric("down_m")

@@ -153,6 +153,7 @@ class Scenario:
     events: tuple[Event, ...]
     criteria: tuple[Criterion, ...]
     source: str = field(repr=False, default="")
+    alt_reference: str = "agl"
 
     def event_spans(self) -> list[tuple[float, float]]:
         return [(e.t_s, e.end_s) for e in self.events]
@@ -330,7 +331,8 @@ class _Validator:
 
 
 TOP_KEYS = ("scenario", "vehicle", "controller", "setpoints", "events", "criteria")
-SCENARIO_KEYS = ("name", "description", "seed", "duration_s", "timeout_wall_s")
+SCENARIO_KEYS = ("name", "description", "seed", "duration_s", "timeout_wall_s", "alt_reference")
+ALT_REFERENCES = ("agl", "origin")
 
 
 def _parse_command(v: _Validator, value: Any, path: tuple[Any, ...]) -> tuple[str, ...]:
@@ -407,6 +409,9 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
     sc = v.table(data["scenario"], ("scenario",), SCENARIO_KEYS, ("name", "duration_s"))
     name = v.string(sc["name"], ("scenario", "name"), pattern=r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
     description = v.string(sc.get("description", ""), ("scenario", "description"))
+    alt_reference = v.string(
+        sc.get("alt_reference", "agl"), ("scenario", "alt_reference"), choices=ALT_REFERENCES
+    )
 
     duration_s = v.number(
         sc["duration_s"], ("scenario", "duration_s"), min=0, min_exclusive=True, max=86400
@@ -633,6 +638,7 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
         events=tuple(events),
         criteria=tuple(criteria),
         source=source,
+        alt_reference=alt_reference,
     )
 
 
