@@ -34,7 +34,7 @@ def raw_jsbsim(sim_seconds: float, physics_hz: float = 360.0) -> float:
 
     fdm = QuadrotorFdm(FdmConfig(physics_hz=physics_hz))
     fdm.command(InnerLoopCommand(thrust_norm=0.62))
-    exec_ = fdm.exec  # the jsbsim.FGFDMExec underneath
+    exec_ = fdm.jsbsim_exec
     n = int(sim_seconds * physics_hz)
     t0 = time.perf_counter()
     for _ in range(n):

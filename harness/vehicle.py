@@ -184,7 +184,8 @@ class SimulatedVehicle:
                 state = self.fdm.state()
                 crashed = self.crash.update(state)
                 estimate = self._tick_io(now_s, state, crashed)
-                if lockstep:
+                last_tick = end_tick is not None and clock.tick >= end_tick
+                if lockstep and not last_tick:
                     engaged = self._lockstep_wait(now_s, engaged, wait_first, timeout_s)
                 command = self.commander.inner_loop_command(now_s, estimate)
                 if self.truth is not None:
@@ -192,7 +193,7 @@ class SimulatedVehicle:
                 if self._progress is not None and now_s >= next_progress_s:
                     self._report_progress(now_s, wall_start)
                     next_progress_s += 1.0
-                if end_tick is not None and clock.tick >= end_tick:
+                if last_tick:
                     break
                 self.fdm.command(command)
                 self.fdm.step(steps)

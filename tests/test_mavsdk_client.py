@@ -20,6 +20,7 @@ async def _fly_with_mavsdk() -> dict:
     from mavsdk.asyncio.plugins.offboard import OffboardAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
     from mavsdk.plugins.offboard import Attitude
+    from mavsdk.plugins.telemetry import FlightMode
 
     seen: dict = {}
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
@@ -42,7 +43,7 @@ async def _fly_with_mavsdk() -> dict:
         await action.arm()
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.78))
         await offboard.start()
-        seen["mode_after_start"] = str(await telemetry.flight_mode())
+        seen["mode_after_start"] = FlightMode(await telemetry.flight_mode()).name
         max_alt = 0.0
         for _ in range(300):
             position = await telemetry.position()
@@ -73,6 +74,6 @@ def test_mavsdk_connects_arms_offboard_climbs_and_lands():
         proc.wait(timeout=10)
     assert seen["autopilot_px4"], seen
     assert seen["armable"] and seen["in_air_before"] is False, seen
-    assert "OFFBOARD" in seen["mode_after_start"], seen
+    assert seen["mode_after_start"] == "OFFBOARD", seen
     assert seen["max_alt_m"] > 2.0, seen
     assert seen["armed_at_end"] is False, seen

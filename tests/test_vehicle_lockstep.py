@@ -30,11 +30,13 @@ def fly_climb(tmp_path, name: str, seed: int, duration_s: float = 12.0, noise: b
             if msg.get_type() != "LOCAL_POSITION_NED":
                 continue
             samples += 1
+            if msg.time_boot_ms >= duration_s * 1000:
+                break  # the last tick: the vehicle stops without waiting for an answer
             if samples == 5:
                 peer.send(peer.mav.command_long_encode(1, 1, ARM, 0, 1, *[math.nan] * 6))
             if samples == 8:
                 peer.send(peer.mav.command_long_encode(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0))
-            thrust = min(0.9, max(0.0, 0.62 + 0.15 * (1.5 + msg.z) - 0.1 * msg.vz))
+            thrust = min(0.9, max(0.0, 0.63 + 0.15 * (1.5 + msg.z) + 0.15 * msg.vz))
             peer.send(
                 peer.mav.set_attitude_target_encode(
                     msg.time_boot_ms, 1, 1, 0x07, (1, 0, 0, 0), 0, 0, 0, thrust

@@ -307,6 +307,11 @@ class QuadrotorFdm:
         self._set_payload(m * KG_TO_LB)
 
     # ---- raw access (tests, scenarios, debugging; not for the hot loop) ---------------------
+    @property
+    def jsbsim_exec(self):
+        """The underlying ``jsbsim.FGFDMExec`` (benchmarks and debugging only)."""
+        return self._fdm
+
     def get_property(self, name: str) -> float:
         return self._node(name).get_double_value()
 
