@@ -210,8 +210,16 @@ class VehicleServer:
         self._now_s = now_s
         n = 0
         for link, parser in zip(self.links, self._parsers, strict=True):
+            datagram = link.kind in ("udpin", "udpout")
             for chunk in link.recv():
                 n += self._feed(link, parser, chunk)
+                if datagram and parser.buf_len() > 0:
+                    # a MAVLink frame never spans UDP datagrams: drop the truncated rest
+                    self.stats["malformed"] += 1
+                    parser.buf = bytearray()
+                    parser.buf_index = 0
+                    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+                    parser.have_prefix_error = False
         return n
 
     def _feed(self, link: Link, parser: mavlink.MAVLink, chunk: bytes) -> int:
