@@ -35,7 +35,7 @@ from .base import AttitudeThrust
 #: Dead-band edge of our aircraft (aircraft/smp_quad FlightControl.xml fcs/smp/deadband-norm).
 DEFAULT_THRUST_OFFSET = 0.40
 #: Hover command of our aircraft out of ground effect (measured, see the README / tests).
-DEFAULT_HOVER_THRUST = 0.62
+DEFAULT_HOVER_THRUST = 0.63
 
 
 @dataclass(frozen=True, slots=True)
