@@ -204,29 +204,30 @@ class StreamScheduler:
         self._oneshot.add(msg_id)
 
     def due(self, now_s: float) -> list[int]:
+        """Message ids to send at ``now_s``, in burst order (advances the timers)."""
         out = []
         nd = self._next_due
-        oneshot = self._oneshot
-        eps = 1e-9
+        intervals = self.intervals
+        t_lim = now_s + 1e-9
         for m in self.order:
-            iv = self.intervals[m]
-            send = False
-            if iv is not None:
-                t = nd.get(m)
-                if t is None or now_s + eps >= t:
-                    send = True
-                    if iv <= 0.0:
-                        nd[m] = now_s
-                    else:
-                        nt = (now_s if t is None else t) + iv
-                        if nt <= now_s:  # fell behind (rate change, pause): no catch-up burst
-                            nt = now_s + iv
-                        nd[m] = nt
-            if m in oneshot:
-                send = True
-            if send:
+            iv = intervals[m]
+            if iv is None:
+                continue
+            if iv <= 0.0:
                 out.append(m)
-        oneshot.clear()
+                continue
+            t = nd.get(m)
+            if t is None:
+                nd[m] = now_s + iv
+                out.append(m)
+            elif t_lim >= t:
+                t += iv
+                nd[m] = t if t > now_s else now_s + iv  # fell behind: no catch-up burst
+                out.append(m)
+        if self._oneshot:
+            wanted = set(out) | self._oneshot
+            out = [m for m in self.order if m in wanted]
+            self._oneshot.clear()
         return out
 
 

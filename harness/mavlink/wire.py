@@ -85,12 +85,8 @@ class Framer:
 
     def pack(self, mtype: MessageType, *values) -> bytes:
         """Frame one message; ``values`` in wire order with arrays flattened."""
-        payload = mtype.struct.pack(*values)
+        payload = mtype.struct.pack(*values).rstrip(b"\x00") or b"\x00"  # MAVLink 2 truncation
         n = len(payload)
-        while n > 1 and payload[n - 1] == 0:  # MAVLink 2 trailing-zero truncation
-            n -= 1
-        if n != len(payload):
-            payload = payload[:n]
         signed = self.signing_key is not None
         msg_id = mtype.msg_id
         hdr = _HDR.pack(
