@@ -58,8 +58,14 @@ class ExploratoryHebbian:
         """Steps pushed into the buffer (the index t of the next ``explore``)."""
         self.n_updates = 0
         """Learning steps taken (counts eta annealing time)."""
-        self.last_dw_norm = 0.0
-        self._nu = np.zeros(n_outputs)
+        self._dw_norm = 0.0
+        self._zeros = np.zeros(n_outputs)
+        self._nu = self._zeros
+        self._simple = (
+            len(self.lags) == 1 and config.anneal_steps is None and config.weight_norm_bound is None
+        )
+        self._scalar = self._simple and n_outputs == 1
+        self._last = (0.0, 0)
 
     def explore(self, y: np.ndarray, r: np.ndarray, noise: bool = True) -> np.ndarray:
         """Add exploration noise to the readout y (Y,) and remember (r, y_noisy, ybar).
@@ -67,18 +73,36 @@ class ExploratoryHebbian:
         ``noise=False`` (washout, testing) passes y through but keeps the filters and buffer
         running, so learning can start without a transient. Returns a new array."""
         c = self.config
+        if self._scalar:  # Y = 1: python floats, ~3x fewer numpy calls (same numbers)
+            y0 = float(y[0])
+            nu = (
+                self.rng.normal(c.exploration_mu, c.exploration_sigma)
+                if (noise and c.exploration_sigma > 0.0)
+                else 0.0
+            )
+            self._nu = np.array([nu]) if nu else self._zeros
+            yn = y0 + nu
+            yb = c.alpha * float(self.ybar[0]) + (1.0 - c.alpha) * yn
+            self.ybar[0] = yb
+            k = self.n_pushed % self._len
+            self._r[k] = r
+            self._y[k, 0] = yn
+            self._ybar_buf[k, 0] = yb
+            self.n_pushed += 1
+            return np.array([yn])
         if noise and c.exploration_sigma > 0.0:
             self._nu = self.rng.normal(c.exploration_mu, c.exploration_sigma, self.n_outputs)
             y_noisy = y + self._nu
         else:
-            self._nu = np.zeros(self.n_outputs)
+            self._nu = self._zeros
             y_noisy = np.array(y, dtype=float)
-        self.ybar *= c.alpha
-        self.ybar += (1.0 - c.alpha) * y_noisy
+        ybar = self.ybar
+        ybar *= c.alpha
+        ybar += (1.0 - c.alpha) * y_noisy
         k = self.n_pushed % self._len
         self._r[k] = r
         self._y[k] = y_noisy
-        self._ybar_buf[k] = self.ybar
+        self._ybar_buf[k] = ybar
         self.n_pushed += 1
         return y_noisy
 
@@ -104,30 +128,81 @@ class ExploratoryHebbian:
         those pushed T steps before the *next* push, i.e. the action whose consequence the
         current observation shows. Returns the modulator M_t (Y,)."""
         c = self.config
-        p = np.asarray(reward, dtype=float)
-        if p.shape != (self.n_outputs,):
-            p = np.full(self.n_outputs, float(p)) if p.ndim == 0 else p.reshape(self.n_outputs)
-        self.modulator = (p > self.pbar).astype(float)
-        self.last_dw_norm = 0.0
-        if eta != 0.0 and self.n_pushed >= self._min_lag and self.modulator.any():
-            etas = self.current_eta(eta, w_out) * self.modulator
-            usable = [k for k in self.lags if k <= self.n_pushed]
-            scale = 1.0 / len(usable)
-            dw_sq = 0.0
-            for lag in usable:
-                j = (self.n_pushed - lag) % self._len
-                coef = etas * (self._y[j] - self._ybar_buf[j]) * scale
+        if self._scalar:
+            return self._learn_scalar(reward, w_out, eta)
+        if isinstance(reward, float | int):
+            p = np.full(self.n_outputs, float(reward))
+        else:
+            p = np.asarray(reward, dtype=float).reshape(-1)
+            if p.shape[0] != self.n_outputs:
+                p = (
+                    np.full(self.n_outputs, float(p[0]))
+                    if p.size == 1
+                    else p.reshape(self.n_outputs)
+                )
+        modulator = p > self.pbar
+        self.modulator = modulator.astype(float)
+        self._dw_norm = 0.0
+        if eta != 0.0 and self.n_pushed >= self._min_lag and modulator.any():
+            if self._simple:  # one lag, constant eta: the paper's rule, fast path
+                j = (self.n_pushed - self.lags[0]) % self._len
+                base = c.eta if eta is None else eta
                 r = self._r[j]
-                for i in range(self.n_outputs):
-                    if coef[i] != 0.0:
-                        w_out[i] += coef[i] * r
-                dw_sq += float(coef @ coef) * float(r @ r)
-            self.last_dw_norm = dw_sq**0.5  # exact for one lag, an upper-bound proxy for several
+                dy = self._y[j] - self._ybar_buf[j]
+                r_norm = float(np.sqrt(r @ r))
+                dw_sq = 0.0
+                for i in np.flatnonzero(modulator):
+                    coef = base * float(dy[i])
+                    w_out[i] += coef * r
+                    dw_sq += coef * coef
+                self._dw_norm = float(np.sqrt(dw_sq)) * r_norm
+            else:
+                etas = self.current_eta(eta, w_out) * self.modulator
+                usable = [k for k in self.lags if k <= self.n_pushed]
+                dw = np.zeros_like(w_out)
+                for lag in usable:
+                    j = (self.n_pushed - lag) % self._len
+                    dw += np.multiply.outer(etas * (self._y[j] - self._ybar_buf[j]), self._r[j])
+                dw /= len(usable)
+                w_out += dw
+                self._dw_norm = float(np.linalg.norm(dw))
         if eta != 0.0:
             self.n_updates += 1
-        self.pbar *= c.alpha
-        self.pbar += (1.0 - c.alpha) * p
+        pbar = self.pbar
+        pbar *= c.alpha
+        pbar += (1.0 - c.alpha) * p
         return self.modulator
+
+    def _learn_scalar(
+        self, reward: float | np.ndarray, w_out: np.ndarray, eta: float | None
+    ) -> np.ndarray:
+        """``learn`` for one channel, one lag, no annealing/bound: the paper's rule in floats."""
+        c = self.config
+        p = float(reward) if isinstance(reward, float | int) else float(np.ravel(reward)[0])
+        pbar = float(self.pbar[0])
+        m = p > pbar
+        self.modulator[0] = 1.0 if m else 0.0
+        self._dw_norm = 0.0
+        if eta != 0.0:
+            lag = self.lags[0]
+            if m and self.n_pushed >= lag:
+                j = (self.n_pushed - lag) % self._len
+                coef = (c.eta if eta is None else eta) * float(self._y[j, 0] - self._ybar_buf[j, 0])
+                row = w_out[0]
+                row += coef * self._r[j]
+                self._last = (coef, j)
+                self._dw_norm = None  # computed on demand by the property
+            self.n_updates += 1
+        self.pbar[0] = c.alpha * pbar + (1.0 - c.alpha) * p
+        return self.modulator
+
+    @property
+    def last_dw_norm(self) -> float:
+        """|dW| of the last ``learn`` call (read it before the next ``explore``)."""
+        if self._dw_norm is None:
+            coef, j = self._last
+            self._dw_norm = abs(coef) * float(np.sqrt(self._r[j] @ self._r[j]))
+        return self._dw_norm
 
     @property
     def last_noise(self) -> np.ndarray:

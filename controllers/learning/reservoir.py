@@ -91,21 +91,37 @@ class Reservoir:
         self.W_bias = config.bias_scale * rng.uniform(-1.0, 1.0, n)
         self.W_out = np.zeros((y, n))
         self.x = np.zeros(n)
-        self.r = np.zeros(n)
         self.y = np.zeros(y)
-        self.z_fb = np.zeros(y)
-        self._prepare()
+        self.refresh()  # creates r and z_fb (views of the stacked step vector)
 
     # -- hot path -----------------------------------------------------------------------------
 
-    def _prepare(self) -> None:
-        """Cache the scaled recurrent matrix and scratch buffers (call after changing weights)."""
+    def refresh(self) -> None:
+        """Build the fused step matrix and buffers. Call after changing W_res, lam, W_in, W_f or
+        W_bias (W_out may change at any time: it is read every step).
+
+        Why fused: one mat-vec [tau lam W_res | tau W_in | tau W_f | tau W_bias] @ [r; u; z; 1]
+        replaces four mat-vecs and their additions -- numpy call overhead, not flops, dominates
+        at N <= 100. ``r`` and ``z_fb`` are views into the stacked vector, so nothing is copied.
+        """
         c = self.config
+        n, u, y = c.n_units, c.n_inputs, c.n_outputs
+        old_r = np.array(getattr(self, "r", np.zeros(n)), dtype=float)
+        old_z = np.array(getattr(self, "z_fb", np.zeros(y)), dtype=float)
         self._A = np.ascontiguousarray(self.lam * self.W_res)
-        self._dx = np.empty(c.n_units)
-        self._tmp = np.empty(c.n_units)
-        self._noise = np.empty(c.n_units)
+        self._M = np.ascontiguousarray(
+            c.tau * np.hstack([self._A, self.W_in, self.W_f, self.W_bias[:, None]])
+        )
+        self._v = np.zeros(n + u + y + 1)
+        self._v[-1] = 1.0
+        self.r = self._v[:n]
+        self.r[:] = old_r
+        self._u_view = self._v[n : n + u]
+        self.z_fb = self._v[n + u : n + u + y]
+        self.z_fb[:] = old_z
+        self._tmp = np.empty(n)
         self._one_minus_tau = 1.0 - c.tau
+        self._noise_lo, self._noise_hi = -c.state_noise, c.state_noise
 
     def step(self, u: np.ndarray) -> np.ndarray:
         """Advance one step with input u (U,); returns the clean readout y = W_out r (Y,).
@@ -114,24 +130,15 @@ class Reservoir:
         copy it if you keep it. After the step ``z_fb`` is reset to y; call ``set_feedback`` to
         feed back something else (e.g. the noisy readout) on the next step.
         """
-        c = self.config
-        dx = self._dx
-        np.dot(self._A, self.r, out=dx)
-        if c.n_inputs:
-            dx += np.dot(self.W_in, u, out=self._tmp)
-        dx += np.dot(self.W_f, self.z_fb, out=self._tmp)
-        dx += self.W_bias
+        self._u_view[:] = u
+        tmp = np.dot(self._M, self._v, out=self._tmp)  # tau * dx (uses r_t, u_t, z_t)
         x = self.x
         x *= self._one_minus_tau
-        dx *= c.tau
-        x += dx
-        np.tanh(x, out=self.r)
-        if c.state_noise > 0.0:
-            noise = self.rng.random(out=self._noise)
-            noise -= 0.5
-            noise *= 2.0 * c.state_noise
-            self.r += noise
-        np.dot(self.W_out, self.r, out=self.y)
+        x += tmp
+        r = np.tanh(x, out=self.r)
+        if self._noise_hi > 0.0:
+            r += self.rng.uniform(self._noise_lo, self._noise_hi, r.shape[0])
+        np.dot(self.W_out, r, out=self.y)
         self.z_fb[:] = self.y
         return self.y
 
@@ -259,8 +266,8 @@ class Reservoir:
         self.x = arrays.get("x", np.zeros(n))
         self.r = arrays.get("r", np.tanh(self.x))
         self.z_fb = arrays.get("z_fb", np.zeros(y))
+        self.refresh()  # r and z_fb become views of the stacked step vector (values kept)
         self.y = self.W_out @ self.r
-        self._prepare()
         return self
 
 
