@@ -85,6 +85,8 @@ FAKE_VEHICLE = textwrap.dedent(
                     s.send(f"{t}".encode())
                     s.send(f"{t}".encode())
                 except ConnectionRefusedError:
+                    if mode_env == "stall_on_loss":
+                        time.sleep(3600)
                     if not lost:
                         lost, event = True, "failsafe:land"
                 time.sleep(0.01)
@@ -292,6 +294,20 @@ def test_wall_clock_timeout(tmp_path, fakes, monkeypatch):
     assert any("wall-clock timeout" in f and "2 s" in f for f in s["failures"])
     assert s["processes"]["vehicle"]["stopped_by"] == "timeout"
     assert s["wall_time_s"] < 15
+
+
+def test_vehicle_stalled_after_controller_loss(tmp_path, fakes, monkeypatch):
+    ctl, veh = fakes
+    monkeypatch.setenv("FAKE_VEHICLE_MODE", "stall_on_loss")
+    monkeypatch.setenv("FAKE_CTRL_CRASH_AFTER_PACKETS", "8")
+    out = tmp_path / "out"
+    code = run_command(
+        args_for(write_scenario(tmp_path, ctl), out), vehicle_prefix=veh, stall_wall_s=1.5
+    )
+    assert code == 1
+    s = summary_of(out)
+    assert any("vehicle stalled" in f for f in s["failures"])
+    assert s["processes"]["vehicle"]["failed"] and s["wall_time_s"] < 20
 
 
 def test_runs_side_by_side(tmp_path, fakes):

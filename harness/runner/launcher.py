@@ -263,6 +263,7 @@ def launch(
     bind_timeout_s: float = 30.0,
     stop_grace_s: float = 1.0,
     vehicle_prefix: list[str] | None = None,
+    stall_wall_s: float = 10.0,
 ) -> LaunchResult:
     """Run both processes to completion; never raises for process failures (see ``failures``)."""
     paths.out_dir.mkdir(parents=True, exist_ok=True)
@@ -346,6 +347,8 @@ def launch(
         pending.sort(key=lambda x: x[0])
         controller_event_exit = False
         controller_exit_noted = False
+        stalled = False
+        last_progress_wall = time.perf_counter()
 
         while True:
             try:
@@ -354,6 +357,7 @@ def launch(
                 t_s = None
             if t_s is not None:
                 result.sim_time_s, result.vehicle_rtf = t_s, rtf
+                last_progress_wall = time.perf_counter()
                 if bar is not None:
                     bar.n = min(t_s, bar.total)
                     bar.set_postfix_str(f"rtf={rtf:.0f}x", refresh=False)
@@ -378,6 +382,20 @@ def launch(
                     )
             if vproc.poll() is not None and progress_q.empty():
                 break
+            if (
+                controller_exit_noted
+                and time.perf_counter() - last_progress_wall > stall_wall_s
+                and vproc.poll() is None
+            ):
+                result.failures.append(
+                    f"vehicle stalled at t={result.sim_time_s:.1f} s sim: no progress for "
+                    f"{stall_wall_s:g} s wall after the controller exited"
+                )
+                veh.stopped_by = "runner"
+                veh.note = "stalled after the controller exited"
+                _stop(vproc, stop_grace_s)
+                stalled = True
+                break
             if time.perf_counter() - wall_start > timeout:
                 result.timed_out = True
                 result.failures.append(
@@ -389,7 +407,9 @@ def launch(
                 break
         reader.join(5.0)
         veh.returncode = vproc.returncode
-        if veh.returncode != 0 and not result.timed_out:
+        if stalled:
+            veh.failed = True
+        elif veh.returncode != 0 and not result.timed_out:
             veh.failed = True
             veh.note = _describe_exit(veh.returncode)
             result.failures.append(f"vehicle {veh.note} (see {paths.vehicle_log})")
