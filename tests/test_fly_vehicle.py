@@ -194,3 +194,28 @@ def test_vehicle_killed_is_link_loss(flight_factory):
     assert time.monotonic() - t_kill < 6
     assert "LINK LOST: no HEARTBEAT from the autopilot" in f.output
     assert_log_complete(f)
+
+
+def test_lockstep_run_is_deterministic(tmp_path):
+    """Two lockstep flights give byte-identical controller logs (everything on vehicle time)."""
+    logs = []
+    for i in range(2):
+        d = tmp_path / f"run{i}"
+        d.mkdir()
+        f = Flight(d, fly_args=["--duration", "8"], vehicle_args=["--lockstep-start", "wait"])
+        try:
+            assert f.wait_fly(timeout=60) == 0, f.output
+            logs.append(f.log.read_bytes())
+        finally:
+            f.close()
+    assert logs[0] == logs[1]
+
+
+def test_controllers_never_import_harness():
+    code = (
+        "import sys, controllers.cli, controllers.link.session, controllers.policies.pid;"
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('harness', 'aircraft')];"
+        "assert not bad, bad"
+    )
+    r = subprocess.run([PY, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
