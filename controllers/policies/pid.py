@@ -32,9 +32,10 @@ from dataclasses import dataclass, field, replace
 from ..frames import GRAVITY_MPS2
 from .base import AttitudeThrust
 
-#: Dead-band edge of our aircraft (aircraft/smp_quad FlightControl.xml fcs/smp/deadband-norm).
+#: Dead-band edge of our aircraft (aircraft/README.md: c <= 0.40 idles the props).
 DEFAULT_THRUST_OFFSET = 0.40
-#: Hover command of our aircraft out of ground effect (measured, see the README / tests).
+#: Hover command of our aircraft out of ground effect (aircraft/README.md: 0.627; the PID's
+#: integrator settled at 0.626 in the noise-free lockstep hover at 2 m).
 DEFAULT_HOVER_THRUST = 0.63
 
 
