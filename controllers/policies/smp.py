@@ -1,0 +1,234 @@
+"""``fly smp``: the neural sensorimotor primitive (reservoir + exploratory Hebbian learning) on
+the thrust channel, as a :class:`~controllers.policies.base.Policy`.
+
+Vertical axis (the paper's hover experiment V.A): reservoir inputs (p, v, a) = (height above
+ground [m], climb rate [m/s], vertical acceleration up [m/s^2], gravity removed), one readout on
+thrust, ``thrust = clip(thrust_offset + y_noisy)``, W_out = 0 at the start, reward
+P = a sgn(alt_sp - p). Schedule: optional delay "bump" -> washout (300 steps) -> learning
+(~547 s) -> testing (learning clamped). Roll / pitch / yaw come from the PID baseline's lateral
+position hold (the paper: "the other controls are ... driven by e.g. a PID controller").
+
+A learned primitive is saved at ``close()`` (``--save``) and can be flown later without learning
+(``--load``: frozen, washout only).
+
+Registration: importing this module registers the ``smp`` subcommand; it is picked up when
+``"controllers.policies.smp"`` is listed in ``controllers.policies.BUILTIN_MODULES``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..learning.delay import DelayEstimate, bump_sequence, estimate_delay
+from ..learning.primitive import SensorimotorPrimitive, hover_config
+from ..learning.rewards import hover_reward
+from ..learning.schedule import Phase
+from . import PolicyEntry, register
+from .base import AttitudeThrust
+from .pid import PidConfig, PidPolicy
+
+_PHASE_CODE = {Phase.WASHOUT: 0.0, Phase.LEARNING: 1.0, Phase.TESTING: 2.0, Phase.DONE: 3.0}
+BUMP_CODE = -1.0
+
+
+@dataclass(frozen=True)
+class SmpConfig:
+    """Options of ``fly smp`` (defaults: the paper's hover bootstrap, N = 100)."""
+
+    alt_sp_m: float = 2.0
+    n_units: int = 100
+    seed: int = 0
+    thrust_offset: float = 0.5
+    """The one structural prior: above the dead band (0.40) yet below hover (~0.63)."""
+    delay_steps: int | None = 2
+    """T; ``None``: estimate it with a bump at the start (``bump_steps`` of random thrust)."""
+    bump_steps: int = 180
+    bump_amplitude: float = 0.15
+    washout_steps: int = 300
+    learning_s: float = 547.0
+    testing_s: float | None = None
+    """``None``: keep testing until the flight ends."""
+    annealed: bool = True
+    thrust_max: float = 1.0
+    load_path: str | None = None
+    save_path: str | None = None
+
+
+class SmpPolicy:
+    """Hover primitive on thrust + PID lateral hold. Deterministic for a given ``seed``."""
+
+    signal_names = (
+        "phase", "alt_sp_m", "smp_y", "smp_thrust", "reward", "modulator", "w_out_norm",
+        "delay_steps",
+    )  # fmt: skip
+
+    def __init__(self, config: SmpConfig | None = None) -> None:
+        self.cfg = config or SmpConfig()
+        self.lateral = PidPolicy(PidConfig(alt_sp_m=self.cfg.alt_sp_m))
+        self.primitive: SensorimotorPrimitive | None = None
+        self.delay: DelayEstimate | None = None
+        self._bump: np.ndarray | None = None
+        self._bump_cmd: list[float] = []
+        self._bump_acc: list[float] = []
+        self._rng = np.random.default_rng(self.cfg.seed)
+        self._prim_rng, self._bump_rng = self._rng.spawn(2)
+        self._setup()
+
+    def _setup(self) -> None:
+        c = self.cfg
+        if c.load_path is not None:
+            self.primitive = SensorimotorPrimitive.load(c.load_path, self._prim_rng, frozen=True)
+            self.delay_steps = self.primitive.config.hebbian.delay_steps
+        elif c.delay_steps is None:
+            self._bump = bump_sequence(
+                c.bump_steps, self._bump_rng, base=c.thrust_offset + 0.1,
+                amplitude=c.bump_amplitude, low=0.0, high=c.thrust_max,
+            )  # fmt: skip
+            self.delay_steps = 0
+        else:
+            self._make_primitive(c.delay_steps)
+
+    def _make_primitive(self, delay_steps: int) -> None:
+        c = self.cfg
+        cfg = hover_config(
+            n_units=c.n_units, delay_steps=delay_steps, thrust_offset=c.thrust_offset,
+            annealed=c.annealed, washout_steps=c.washout_steps, learning_s=c.learning_s,
+            testing_s=c.testing_s,
+        )  # fmt: skip
+        cfg = replace(cfg, output_max=(min(1.0, c.thrust_max),))
+        self.primitive = SensorimotorPrimitive(cfg, self._prim_rng)
+        self.delay_steps = delay_steps
+
+    def reset(self, estimate) -> None:
+        self.lateral.reset(estimate)
+
+    def step(self, est, t_s: float) -> tuple[AttitudeThrust, dict[str, float]]:
+        att, _ = self.lateral.step(est, t_s)
+        p = float(est.agl_m)
+        v = -float(est.vel_ned_mps[2])
+        a = -float(est.accel_ned_mps2[2])
+        reward = hover_reward(a, p, self.cfg.alt_sp_m)
+        if self.primitive is None:  # delay estimation: bump, record, then build the learner
+            assert self._bump is not None
+            k = len(self._bump_cmd)
+            self._bump_acc.append(a)  # observation at tick k, before command k is sent
+            if k < len(self._bump):
+                thrust = float(self._bump[k])
+                self._bump_cmd.append(thrust)
+                y, phase, mod, w = thrust - self.cfg.thrust_offset, BUMP_CODE, 0.0, 0.0
+            else:
+                # obs[t + T] shows command[t]: the lag found is the EH delay T directly
+                n = len(self._bump_cmd)
+                response = np.array(self._bump_acc[:n])
+                self.delay = estimate_delay(np.array(self._bump_cmd), response)
+                self._make_primitive(self.delay.lag)
+        if self.primitive is not None:
+            prim = self.primitive
+            thrust = float(prim.step(np.array([p, v, a]), reward)[0])
+            y = float(prim.last_readout[0])
+            phase = _PHASE_CODE[prim.phase]
+            mod = float(prim.learner.modulator[0])
+            w = float(np.linalg.norm(prim.W_out))
+        signals = {
+            "phase": phase, "alt_sp_m": self.cfg.alt_sp_m, "smp_y": y, "smp_thrust": thrust,
+            "reward": reward, "modulator": mod, "w_out_norm": w,
+            "delay_steps": float(self.delay_steps),
+        }  # fmt: skip
+        return AttitudeThrust(att.roll_rad, att.pitch_rad, att.yaw_rad, thrust), signals
+
+    def close(self) -> None:
+        if self.cfg.save_path and self.primitive is not None:
+            self.primitive.save(Path(self.cfg.save_path))
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    d = SmpConfig()
+    g = p.add_argument_group("SMP (reservoir + exploratory Hebbian learning on thrust)")
+    g.add_argument(
+        "--setpoint-alt",
+        type=float,
+        default=d.alt_sp_m,
+        metavar="M",
+        help="height above ground the reward refers to [m]",
+    )
+    g.add_argument(
+        "--units",
+        type=int,
+        default=d.n_units,
+        metavar="N",
+        help="reservoir size N (paper: 20 or 100)",
+    )
+    g.add_argument("--seed", type=int, default=d.seed, help="seed of reservoir and exploration")
+    g.add_argument(
+        "--thrust-offset",
+        type=float,
+        default=d.thrust_offset,
+        metavar="NORM",
+        help="thrust offset prior bridging the dead band [0..1]",
+    )
+    g.add_argument(
+        "--delay",
+        default=str(d.delay_steps),
+        metavar="T|auto",
+        help="reward delay T in control steps, or 'auto' to bump and estimate it",
+    )
+    g.add_argument("--washout-steps", type=int, default=d.washout_steps)
+    g.add_argument(
+        "--learn-s",
+        type=float,
+        default=d.learning_s,
+        metavar="S",
+        help="learning phase duration [s]; then learning is clamped (testing)",
+    )
+    g.add_argument(
+        "--constant-eta",
+        action="store_true",
+        help="no eta annealing (the paper's constant learning rate)",
+    )
+    g.add_argument(
+        "--load",
+        default=None,
+        metavar="FILE.npz",
+        help="fly a saved primitive frozen (no learning)",
+    )
+    g.add_argument(
+        "--save",
+        default=None,
+        metavar="FILE.npz",
+        help="save the primitive (weights + configuration) at the end",
+    )
+
+
+def build(args: argparse.Namespace) -> SmpPolicy:
+    delay = None if str(args.delay).lower() == "auto" else int(args.delay)
+    return SmpPolicy(
+        SmpConfig(
+            alt_sp_m=args.setpoint_alt,
+            n_units=args.units,
+            seed=args.seed,
+            thrust_offset=args.thrust_offset,
+            delay_steps=delay,
+            washout_steps=args.washout_steps,
+            learning_s=args.learn_s,
+            annealed=not args.constant_eta,
+            thrust_max=getattr(args, "max_thrust", 1.0),
+            load_path=args.load,
+            save_path=args.save,
+        )
+    )
+
+
+ENTRY = register(
+    PolicyEntry(
+        name="smp",
+        help="neural sensorimotor primitive: learn hover thrust online from scratch (EH)",
+        description="Bootstrap hover with a reservoir readout on thrust learned by exploratory "
+        "Hebbian learning (W_out = 0 at the start), PID lateral hold; or fly a saved primitive.",
+        add_arguments=add_arguments,
+        build=build,
+    )
+)

@@ -1,0 +1,48 @@
+"""SmpPolicy (``fly smp``) drives the point mass through the Policy interface."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from controllers.learning.pointmass import PointMass, PointMassConfig
+from controllers.policies.base import Policy
+from controllers.policies.smp import SmpConfig, SmpPolicy
+
+
+def _estimate(p: float, v: float, a: float) -> SimpleNamespace:
+    """The fields of controllers.link.estimate.Estimate that the policy reads (NED)."""
+    return SimpleNamespace(
+        agl_m=p, pos_ned_m=np.array([0.0, 0.0, -p]), vel_ned_mps=np.array([0.0, 0.0, -v]),
+        accel_ned_mps2=np.array([0.0, 0.0, -a]), euler_rad=np.zeros(3),
+    )  # fmt: skip
+
+
+def test_smp_policy_estimates_delay_learns_and_saves(tmp_path) -> None:
+    save = tmp_path / "hover.npz"
+    cfg = SmpConfig(alt_sp_m=1.0, delay_steps=None, learning_s=300.0, seed=3,
+                    save_path=str(save))  # fmt: skip
+    policy = SmpPolicy(cfg)
+    assert isinstance(policy, Policy)
+    plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(0))
+    p = v = a = 0.0
+    policy.reset(_estimate(p, v, a))
+    alts, phases = [], []
+    for k in range(cfg.bump_steps + 1 + 300 + 300 * 36 + 40 * 36):
+        att, signals = policy.step(_estimate(p, v, a), k / 36.0)
+        assert set(signals) == set(policy.signal_names)
+        ps, vs, as_ = plant.step(att.thrust_norm)
+        p, v, a = float(ps[0]), float(vs[0]), float(as_[0])
+        alts.append(p)
+        phases.append(signals["phase"])
+    assert policy.delay is not None and policy.delay.lag == 2
+    test = np.array(alts)[np.array(phases) == 2.0]
+    assert len(test) > 30 * 36
+    assert np.sqrt(np.mean((test - 1.0) ** 2)) < 0.25
+    policy.close()
+    assert save.exists()
+
+    frozen = SmpPolicy(SmpConfig(alt_sp_m=1.0, load_path=str(save)))
+    assert frozen.primitive is not None and frozen.primitive.frozen
+    np.testing.assert_array_equal(frozen.primitive.W_out, policy.primitive.W_out)

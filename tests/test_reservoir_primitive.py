@@ -1,0 +1,58 @@
+"""SensorimotorPrimitive: determinism, phases, save -> load -> fly frozen."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.learning.config import PrimitiveConfig, from_json, to_json
+from controllers.learning.pointmass import PointMass, PointMassConfig, fly_hover
+from controllers.learning.primitive import SensorimotorPrimitive, hover_config
+from controllers.learning.schedule import Phase
+
+
+def test_config_json_round_trip() -> None:
+    cfg = hover_config(n_units=20, learning_s=12.0)
+    assert from_json(PrimitiveConfig, to_json(cfg)) == cfg
+    with pytest.raises(ValueError, match="unknown field"):
+        from_json(PrimitiveConfig, '{"bogus": 1}')
+    with pytest.raises(ValueError, match="input_scales"):
+        PrimitiveConfig(input_scales=(1.0,))
+
+
+def test_same_seed_same_flight() -> None:
+    logs = []
+    for _ in range(2):
+        cfg = hover_config(n_units=20, learning_s=20.0, testing_s=5.0)
+        prim = SensorimotorPrimitive(cfg, np.random.default_rng(42))
+        plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(7))
+        logs.append(fly_hover(prim, plant, 1.0, prim.schedule.end))
+    assert logs[0].command.tobytes() == logs[1].command.tobytes()
+    assert logs[0].altitude.tobytes() == logs[1].altitude.tobytes()
+
+
+def test_washout_applies_offset_without_noise_then_explores() -> None:
+    cfg = hover_config(n_units=20, washout_steps=50, learning_s=5.0, testing_s=1.0)
+    prim = SensorimotorPrimitive(cfg, np.random.default_rng(0))
+    cmds = [prim.step(np.zeros(3), reward=0.0)[0] for _ in range(50)]
+    assert np.all(np.array(cmds) == 0.5)  # W_out = 0, no exploration: the offset alone
+    assert prim.phase is Phase.LEARNING
+    cmds = [prim.step(np.zeros(3), reward=0.0)[0] for _ in range(50)]
+    assert np.std(cmds) > 0.05
+
+
+def test_save_load_fly_frozen(tmp_path) -> None:
+    cfg = hover_config(n_units=100, learning_s=300.0, testing_s=0.0)
+    prim = SensorimotorPrimitive(cfg, np.random.default_rng(1))
+    fly_hover(prim, PointMass(PointMassConfig.quad_hover(), np.random.default_rng(2)), 1.0,
+              prim.schedule.end)  # fmt: skip
+    path = prim.save(tmp_path / "hover.npz")
+    loaded = SensorimotorPrimitive.load(path, np.random.default_rng(3))
+    assert loaded.config == cfg and loaded.frozen
+    assert loaded.W_out.tobytes() == prim.W_out.tobytes()
+    plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(4))
+    w_before = loaded.W_out.copy()
+    log = fly_hover(loaded, plant, 1.0, 60 * 36)
+    assert np.all([ph is Phase.TESTING for ph in log.phase])
+    assert np.sqrt(np.mean((log.altitude[-30 * 36 :] - 1.0) ** 2)) < 0.25
+    assert np.array_equal(w_before, loaded.W_out)  # frozen: no learning happened
