@@ -49,12 +49,6 @@ def test_sitl_run_pid_hover_passes(tmp_path):
     assert {"HEARTBEAT", "LOCAL_POSITION_NED", "SET_ATTITUDE_TARGET"} <= types
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="sitl vehicle --lockstep-start wait re-holds the current tick forever once the "
-    "controller is gone (harness/vehicle.py _lockstep_wait: wait_first should only apply before "
-    "the first setpoint); sitl run then stops the stalled vehicle and reports exit 1",
-)
 def test_controller_killed_mid_flight_fails_safe_and_reports_failure(tmp_path):
     out = tmp_path / "run"
     killed: list[float] = []
@@ -87,8 +81,8 @@ def test_controller_killed_mid_flight_fails_safe_and_reports_failure(tmp_path):
     assert s["metrics"]["crashed"]["value"] is False
     ctl = read_csv_columns(out / "controller.csv")
     assert ctl["t_s"][-1] > killed[0] - 2.0  # flushed at least every wall second
-    # the vehicle landed by itself
-    assert truth["agl_m"][-1] < 0.2
+    # PX4 default COM_OBL_RC_ACT=0: offboard loss without RC -> HOLD: it stays up, no crash
+    assert truth["crashed"].max() == 0
 
 
 def test_fly_pid_against_realtime_vehicle(tmp_path):
