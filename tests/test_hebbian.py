@@ -147,3 +147,22 @@ def test_eh_bootstraps_point_mass_hover_from_zero_weights(seed: int) -> None:
     trained = _hover_run(seed, learn=True)
     assert untrained == pytest.approx(1.0, abs=1e-6)
     assert trained < 0.25
+
+
+def test_scalar_fast_path_matches_general_path() -> None:
+    """Y = 1 uses a float fast path; Y = 2 the vectorised one: same maths, same numbers."""
+    cfg = HebbianConfig(eta=0.3, exploration_sigma=0.0, delay_steps=2)
+    one = ExploratoryHebbian(cfg, 4, 1, np.random.default_rng(0))
+    two = ExploratoryHebbian(cfg, 4, 2, np.random.default_rng(0))
+    w1, w2 = np.zeros((1, 4)), np.zeros((2, 4))
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        reward, y, r = rng.normal(), rng.normal(), rng.normal(size=4)
+        m1 = one.learn(reward, w1)
+        m2 = two.learn(np.array([reward, reward]), w2)
+        np.testing.assert_array_equal(m2, [m1[0], m1[0]])
+        one.explore(np.array([y]), r, noise=False)
+        two.explore(np.array([y, y]), r, noise=False)
+    assert np.any(w1)
+    np.testing.assert_allclose(w2, np.vstack([w1, w1]), rtol=1e-12)
+    assert one.last_dw_norm >= 0.0
