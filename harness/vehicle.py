@@ -216,25 +216,29 @@ class SimulatedVehicle:
     def _lockstep_wait(
         self, now_s: float, engaged: bool, wait_first: bool, timeout_s: float
     ) -> bool:
-        """Wait for the controller's answer to this tick; returns whether lockstep is engaged."""
+        """Wait for the controller's answer to this tick; returns whether lockstep is engaged.
+
+        Engaged: block until the answer, or ``timeout_s`` of wall time, then disengage.
+        Free-running (no controller yet, or it stopped answering): wait at most one paced tick,
+        re-engaging as soon as an answer comes. ``wait_first`` holds tick 0 until the very
+        first setpoint instead (deterministic start), re-sending its burst every wall second.
+        """
         if engaged:
             if self.server.wait_for_setpoint(now_s, timeout_s):
                 return True
             self.lockstep_timeouts += 1
             self.clock.restart_pacing()
-            return False  # free-run (paced) until the next setpoint re-engages us
-        if self.server.setpoints_received() > 0 and not wait_first:
-            return self.server.wait_for_setpoint(now_s, timeout_s)
-        if not wait_first:
             return False
-        # Hold tick 0 (or the current tick) until a controller answers, re-sending the burst
-        # every wall second so a controller that starts late still sees it.
-        while not self._stop.is_set():
-            if self.server.wait_for_setpoint(now_s, 1.0):
-                return True
-            estimate, readings = self._last_io
-            self.server.publish(now_s, estimate, readings, self.crash.crashed, resend=True)
-        return False
+        if wait_first and self.server.setpoints_received() == 0:
+            while not self._stop.is_set():
+                if self.server.wait_for_setpoint(now_s, 1.0):
+                    return True
+                estimate, readings = self._last_io
+                self.server.publish(now_s, estimate, readings, self.crash.crashed, resend=True)
+            return False
+        speed = self.config.clock.speed
+        free_run_wait_s = self.config.clock.tick_s / speed if speed > 0 else 0.001
+        return self.server.wait_for_setpoint(now_s, free_run_wait_s)
 
     def _record(self, state: VehicleState, command: InnerLoopCommand, crashed: bool) -> None:
         assert self.truth is not None
