@@ -124,7 +124,7 @@ class SimulatedVehicle:
         self._progress = progress
         self._command: InnerLoopCommand = IDLE_COMMAND
         self.lockstep_timeouts = 0
-        self._last_flags: tuple = (False, self.commander.mode.name, False, False)
+        self._last_flags: tuple = (False, self.commander.mode.name, False, False, False)
         self._last_io: tuple = ()
 
     # -- wiring ---------------------------------------------------------------------------------
@@ -178,21 +178,27 @@ class SimulatedVehicle:
         wall_start = time.perf_counter()
         next_progress_s = 0.0
         state = self.fdm.state()
+        pending_row: tuple | None = None
         try:
             while not self._stop.is_set():
                 now_s = clock.now_s
                 state = self.fdm.state()
                 crashed = self.crash.update(state)
                 estimate = self._tick_io(now_s, state, crashed)
+                # Bookkeeping of the previous tick runs here, while the controller computes
+                # its answer to the burst just sent: it costs no lockstep time.
+                if pending_row is not None:
+                    self._record(*pending_row)
+                    pending_row = None
+                if self._progress is not None and now_s >= next_progress_s:
+                    self._report_progress(now_s, wall_start)
+                    next_progress_s += 1.0
                 last_tick = end_tick is not None and clock.tick >= end_tick
                 if lockstep and not last_tick:
                     engaged = self._lockstep_wait(now_s, engaged, wait_first, timeout_s)
                 command = self.commander.inner_loop_command(now_s, estimate)
                 if self.truth is not None:
-                    self._record(state, command, crashed)
-                if self._progress is not None and now_s >= next_progress_s:
-                    self._report_progress(now_s, wall_start)
-                    next_progress_s += 1.0
+                    pending_row = (state, command, crashed, self._flags(crashed))
                 if last_tick:
                     break
                 self.fdm.command(command)
@@ -201,6 +207,8 @@ class SimulatedVehicle:
                 if not (lockstep and engaged):
                     clock.pace()
         finally:
+            if pending_row is not None:
+                self._record(*pending_row)
             self.close()
         wall = time.perf_counter() - wall_start
         return RunResult(
@@ -240,29 +248,28 @@ class SimulatedVehicle:
         free_run_wait_s = self.config.clock.tick_s / speed if speed > 0 else 0.001
         return self.server.wait_for_setpoint(now_s, free_run_wait_s)
 
-    def _record(self, state: VehicleState, command: InnerLoopCommand, crashed: bool) -> None:
+    def _flags(self, crashed: bool) -> tuple[bool, str, bool, bool, bool]:
+        """Autopilot flags recorded with a tick: armed, mode, failsafe, offboard signal, crash."""
+        c = self.commander
+        return (c.armed, c.mode.name, c.failsafe, c.offboard_signal_at(self.clock.now_s), crashed)
+
+    def _record(
+        self, state: VehicleState, command: InnerLoopCommand, crashed: bool, flags: tuple
+    ) -> None:
         assert self.truth is not None
-        commander = self.commander
-        mode = commander.mode.name
-        flags = (commander.armed, mode, commander.failsafe, crashed)
-        if flags != self._last_flags:
-            armed, _, failsafe, _ = self._last_flags
-            if commander.armed != armed:
-                self.truth.mark_event("armed" if commander.armed else "disarmed")
-            if mode != self._last_flags[1]:
-                self.truth.mark_event(f"mode:{mode}")
-            if commander.failsafe and not failsafe:
-                self.truth.mark_event("failsafe")
-            if crashed and not self._last_flags[3]:
-                self.truth.mark_event(f"crash:{self.crash.reason}")
-            self._last_flags = flags
+        armed, mode, failsafe, offboard_signal, _ = flags
+        was_armed, was_mode, was_failsafe, _, was_crashed = self._last_flags
+        if armed != was_armed:
+            self.truth.mark_event("armed" if armed else "disarmed")
+        if mode != was_mode:
+            self.truth.mark_event(f"mode:{mode}")
+        if failsafe and not was_failsafe:
+            self.truth.mark_event("failsafe")
+        if crashed and not was_crashed:
+            self.truth.mark_event(f"crash:{self.crash.reason}")
+        self._last_flags = flags
         self.truth.record(
-            state,
-            command,
-            armed=commander.armed,
-            mode=mode,
-            offboard_signal=commander.offboard_signal_at(state.time_s),
-            crashed=crashed,
+            state, command, armed=armed, mode=mode, offboard_signal=offboard_signal, crashed=crashed
         )
         if self.tlog is not None and self.clock.tick % 36 == 0:
             self.tlog.flush()

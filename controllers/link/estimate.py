@@ -8,9 +8,9 @@ field               source
 time_s              LOCAL_POSITION_NED.time_boot_ms / 1000 (the clock message: one step each)
 pos_ned_m           LOCAL_POSITION_NED x, y, z
 vel_ned_mps         LOCAL_POSITION_NED vx, vy, vz
-quat_wxyz           ATTITUDE_QUATERNION q1..q4 (else from ATTITUDE roll/pitch/yaw)
-euler_rad           ATTITUDE_QUATERNION -> ZYX Euler (else ATTITUDE)
-rates_frd_radps     ATTITUDE_QUATERNION (else ATTITUDE) rollspeed, pitchspeed, yawspeed
+quat_wxyz           the newest of ATTITUDE (roll/pitch/yaw) and ATTITUDE_QUATERNION (q1..q4)
+euler_rad           the newest of ATTITUDE and ATTITUDE_QUATERNION -> ZYX Euler
+rates_frd_radps     the newest of ATTITUDE and ATTITUDE_QUATERNION rollspeed..yawspeed
 accel_ned_mps2      HIGHRES_IMU xacc..zacc (specific force, FRD) rotated to NED + gravity
                     (0 at rest); without HIGHRES_IMU: finite difference of vel_ned_mps
 agl_m               DISTANCE_SENSOR (downward, MAV_SENSOR_ROTATION_PITCH_270) when valid —
@@ -90,7 +90,6 @@ class EstimateBuilder:
         self._q: tuple[float, float, float, float] | None = None
         self._euler = (0.0, 0.0, 0.0)
         self._rates = (0.0, 0.0, 0.0)
-        self._have_quat_msg = False
         self._sf_frd: tuple[float, float, float] | None = None
         self._range: tuple[float, float] | None = None  # (distance_m, time_s)
         self.landed_state = 0
@@ -106,12 +105,12 @@ class EstimateBuilder:
                 self._q = (msg.q1 / n, msg.q2 / n, msg.q3 / n, msg.q4 / n)
                 self._euler = quat_to_euler(*self._q)
                 self._rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
-                self._have_quat_msg = True
         elif t == "ATTITUDE":
-            if not self._have_quat_msg:
-                self._euler = (msg.roll, msg.pitch, msg.yaw)
-                self._q = euler_to_quat(msg.roll, msg.pitch, msg.yaw)
-                self._rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+            # Whichever attitude message is newest wins: the autopilot may stream one of them
+            # at the control rate and the other slower (our vehicle: ATTITUDE every tick).
+            self._euler = (msg.roll, msg.pitch, msg.yaw)
+            self._q = euler_to_quat(msg.roll, msg.pitch, msg.yaw)
+            self._rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
         elif t == "HIGHRES_IMU":
             self._sf_frd = (msg.xacc, msg.yacc, msg.zacc)
         elif t == "DISTANCE_SENSOR":

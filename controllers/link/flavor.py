@@ -32,7 +32,9 @@ def _params(*p: float) -> tuple[float, float, float, float, float, float, float]
 # Messages the session needs, and the rate class of each: "control" = the control rate (one
 # controller step per LOCAL_POSITION_NED), otherwise a fixed rate in Hz.
 STREAMS: tuple[tuple[int, str, float | None], ...] = (
-    (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, "ATTITUDE_QUATERNION", None),
+    # ATTITUDE rather than ATTITUDE_QUATERNION: both carry the attitude and body rates, ATTITUDE
+    # is what PX4 and ArduPilot stream by default, and one fewer message per step is ~10 us.
+    (mavlink.MAVLINK_MSG_ID_ATTITUDE, "ATTITUDE", None),
     (mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, "HIGHRES_IMU", None),
     (mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR, "DISTANCE_SENSOR", None),
     (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, "LOCAL_POSITION_NED", None),

@@ -45,10 +45,18 @@ class CrashDetector:
         if self.crashed:
             return True
         lim = self.limits
-        for name in ("pos_ned_m", "vel_ned_mps", "quat_wxyz", "rates_frd_radps"):
-            if not np.all(np.isfinite(getattr(state, name))):
-                return self._latch(state, f"non-finite state ({name})")
-        if not math.isfinite(state.agl_m):
+        # One scalar sum is NaN/inf iff some element is: a single check in the common case.
+        total = (
+            float(state.pos_ned_m.sum())
+            + float(state.vel_ned_mps.sum())
+            + float(state.quat_wxyz.sum())
+            + float(state.rates_frd_radps.sum())
+            + state.agl_m
+        )
+        if not math.isfinite(total):
+            for name in ("pos_ned_m", "vel_ned_mps", "quat_wxyz", "rates_frd_radps"):
+                if not np.all(np.isfinite(getattr(state, name))):
+                    return self._latch(state, f"non-finite state ({name})")
             return self._latch(state, "non-finite state (agl_m)")
         vel = state.vel_ned_mps
         if state.on_ground:

@@ -82,14 +82,17 @@ DEFAULT_INTERVALS_S: dict[int, float | None] = {
     SYSTEM_TIME: 1.0,
     BATTERY_STATUS: 1 / 0.5,
     GPS_RAW_INT: 1 / 5,
-    GLOBAL_POSITION_INT: 1 / 50,
+    GLOBAL_POSITION_INT: 1 / 10,
     ALTITUDE: 1 / 10,
     DISTANCE_SENSOR: 1 / 10,
     HIGHRES_IMU: EVERY_TICK,
-    ATTITUDE_QUATERNION: EVERY_TICK,
+    ATTITUDE_QUATERNION: 1 / 10,
     ATTITUDE: EVERY_TICK,
     LOCAL_POSITION_NED: EVERY_TICK,
 }
+# Only three streams run at the control rate by default: every message per tick costs the
+# vehicle ~5 us to encode and every client ~10-15 us to parse with pymavlink, which is most of
+# the lockstep budget. Clients ask for more with SET_MESSAGE_INTERVAL, as with PX4.
 
 # MAV_SYS_STATUS_SENSOR bits
 S_GYRO = 1

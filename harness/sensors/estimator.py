@@ -32,31 +32,27 @@ class EstimatorConfig:
     correlation_time_s: float = 0.5
 
 
-class GaussMarkov:
+def gauss_markov_step(
+    value: np.ndarray, sigma: np.ndarray, dt_s: float, tc_s: float, noise: np.ndarray
+) -> np.ndarray:
     """x <- phi x + sqrt(1 - phi^2) sigma w: stationary std ``sigma``, correlation time ``tc``."""
-
-    def __init__(self, size: int, rng: np.random.Generator) -> None:
-        self.value = np.zeros(size)
-        self._rng = rng
-        self._size = size
-
-    def step(self, sigma: float | np.ndarray, dt_s: float, tc_s: float) -> np.ndarray:
-        if np.all(np.asarray(sigma) == 0.0):
-            self.value[:] = 0.0
-            return self.value
-        phi = math.exp(-dt_s / tc_s) if tc_s > 0 else 0.0
-        noise = self._rng.standard_normal(self._size)
-        self.value = phi * self.value + math.sqrt(1.0 - phi * phi) * sigma * noise
-        return self.value
+    phi = math.exp(-dt_s / tc_s) if tc_s > 0 else 0.0
+    return phi * value + math.sqrt(1.0 - phi * phi) * sigma * noise
 
 
 class EstimatorModel:
+    """Error state: 9 Gauss-Markov processes (position NED, velocity NED, roll/pitch/yaw)."""
+
     def __init__(self, config: EstimatorConfig, rng: np.random.Generator) -> None:
         self.config = config
-        self._pos = GaussMarkov(3, rng)
-        self._vel = GaussMarkov(3, rng)
-        self._att = GaussMarkov(3, rng)
+        self._rng = rng
+        self.error = np.zeros(9)
         self._last_t: float | None = None
+
+    def _sigmas(self) -> tuple[float, ...]:
+        c = self.config
+        h, v, u, a = c.pos_horizontal_std_m, c.pos_vertical_std_m, c.vel_std_mps, c.attitude_std_rad
+        return (h, h, v, u, u, u, a, a, a)
 
     def sample(self, truth: VehicleState) -> VehicleState:
         c = self.config
@@ -64,12 +60,14 @@ class EstimatorModel:
         self._last_t = truth.time_s
         if dt <= 0.0:
             dt = 1.0 / 36.0
-        sig_pos = np.array([c.pos_horizontal_std_m, c.pos_horizontal_std_m, c.pos_vertical_std_m])
-        d_pos = self._pos.step(sig_pos, dt, c.correlation_time_s)
-        d_vel = self._vel.step(c.vel_std_mps, dt, c.correlation_time_s)
-        d_att = self._att.step(c.attitude_std_rad, dt, c.correlation_time_s)
-        if not (d_pos.any() or d_vel.any() or d_att.any()):
+        sigmas = self._sigmas()
+        if not any(sigmas):  # the noise-free case costs nothing
+            self.error[:] = 0.0
             return truth
+        self.error = gauss_markov_step(
+            self.error, np.array(sigmas), dt, c.correlation_time_s, self._rng.standard_normal(9)
+        )
+        d_pos, d_vel, d_att = self.error[0:3], self.error[3:6], self.error[6:9]
         euler = truth.euler_rad + d_att
         lat = truth.lat_deg + math.degrees(d_pos[0] / EARTH_RADIUS_M)
         lon = truth.lon_deg + math.degrees(
