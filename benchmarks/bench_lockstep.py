@@ -70,7 +70,7 @@ def lockstep_loop(sim_seconds: float) -> tuple[float, int]:
     port = free_udp_port()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", port))
-    sock.settimeout(10.0)
+    sock.setblocking(False)  # busy-poll like the vehicle does: no vCPU halt between ticks
     mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
     mav.robust_parsing = True
     cmd = [
@@ -84,11 +84,15 @@ def lockstep_loop(sim_seconds: float) -> tuple[float, int]:
     t_first = None
     peer = None
     try:
+        idle_since = time.perf_counter()
         while True:
             try:
                 data, peer = sock.recvfrom(4096)
-            except TimeoutError:
-                break
+            except BlockingIOError:
+                if proc.poll() is not None or time.perf_counter() - idle_since > 10.0:
+                    break
+                continue
+            idle_since = time.perf_counter()
             for msg in mav.parse_buffer(data) or ():
                 if msg.get_msgId() != mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
                     continue

@@ -9,6 +9,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from harness.runner.cli import add_run_parser
+
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
@@ -177,12 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     add_vehicle_parser(sub)
-    try:
-        from harness.runner.cli import add_run_parser
-    except ImportError:  # the runner is optional until it lands
-        pass
-    else:
-        add_run_parser(sub)
+    add_run_parser(sub)
     return parser
 
 

@@ -34,7 +34,7 @@ from harness.dynamics.fdm import FdmConfig, QuadrotorFdm
 from harness.dynamics.state import IDLE_COMMAND, InnerLoopCommand, VehicleState
 from harness.mavlink.server import VehicleServer
 from harness.recording import TlogWriter, TruthRecorder
-from harness.sensors import SensorSuite, SensorSuiteConfig
+from harness.sensors import SensorReadings, SensorSuite, SensorSuiteConfig
 
 PX4_SITL_LINKS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 
@@ -48,6 +48,45 @@ SIM_PARAM_TO_SENSOR = {
     "SIM_GYR_RND": "imu.gyro_noise_std_radps",
     "SIM_RNGFND_RND": "rangefinder.noise_std_m",
 }
+
+
+class VehiclePlugin:
+    """Extension point of the vehicle loop (scenario events, camera, fault injection, ...).
+
+    Subclass and override what you need; every hook runs on simulation time, once per control
+    tick, in this order::
+
+        on_tick_start(now_s, truth)              change FDM/sensor settings for this tick
+        filter_readings(now_s, readings)         perturb raw sensor readings
+        filter_estimate(now_s, estimate)         perturb what the autopilot publishes
+        before_publish(now_s, truth, estimate)   side channels that must precede the telemetry
+        filter_command(now_s, command)           actuator-side faults, holding a command
+        close()
+
+    A plugin gets the vehicle in :meth:`attach` (FDM, sensors, commander, server, truth
+    recorder). Plugins must not import ``controllers``.
+    """
+
+    def attach(self, vehicle: SimulatedVehicle) -> None:
+        self.vehicle = vehicle
+
+    def on_tick_start(self, now_s: float, truth: VehicleState) -> None:
+        pass
+
+    def filter_readings(self, now_s: float, readings: SensorReadings) -> SensorReadings:
+        return readings
+
+    def filter_estimate(self, now_s: float, estimate: VehicleState) -> VehicleState:
+        return estimate
+
+    def before_publish(self, now_s: float, truth: VehicleState, estimate: VehicleState) -> None:
+        pass
+
+    def filter_command(self, now_s: float, command: InnerLoopCommand) -> InnerLoopCommand:
+        return command
+
+    def close(self) -> None:
+        pass
 
 
 @dataclass(slots=True)
@@ -64,6 +103,7 @@ class VehicleConfig:
     truth_csv: Path | None = None
     tlog: Path | None = None
     params: dict[str, float] = field(default_factory=dict)
+    plugins: tuple[VehiclePlugin, ...] = ()
 
     def __post_init__(self) -> None:
         if abs(self.fdm.physics_hz - self.clock.physics_hz) > 1e-9:
@@ -126,6 +166,9 @@ class SimulatedVehicle:
         self.lockstep_timeouts = 0
         self._last_flags: tuple = (False, self.commander.mode.name, False, False, False)
         self._last_io: tuple = ()
+        self.plugins = tuple(config.plugins)
+        for plugin in self.plugins:
+            plugin.attach(self)
 
     # -- wiring ---------------------------------------------------------------------------------
 
@@ -156,10 +199,18 @@ class SimulatedVehicle:
         The autopilot (commander, telemetry) sees the *estimate*, like PX4 sees EKF2's output;
         only the crash detector and the truth log see ground truth.
         """
+        plugins = self.plugins
+        for plugin in plugins:
+            plugin.on_tick_start(now_s, truth)
         readings = self.sensors.sample(truth)
         estimate = self.sensors.estimate(truth)
+        for plugin in plugins:
+            readings = plugin.filter_readings(now_s, readings)
+            estimate = plugin.filter_estimate(now_s, estimate)
         self.server.poll(now_s)
         self.commander.update(now_s, estimate, crashed)
+        for plugin in plugins:
+            plugin.before_publish(now_s, truth, estimate)
         self.server.publish(now_s, estimate, readings, crashed)
         self._last_io = (estimate, readings)
         return estimate
@@ -197,6 +248,8 @@ class SimulatedVehicle:
                 if lockstep and not last_tick:
                     engaged = self._lockstep_wait(now_s, engaged, wait_first, timeout_s)
                 command = self.commander.inner_loop_command(now_s, estimate)
+                for plugin in self.plugins:
+                    command = plugin.filter_command(now_s, command)
                 if self.truth is not None:
                     pending_row = (state, command, crashed, self._flags(crashed))
                 if last_tick:
@@ -282,6 +335,8 @@ class SimulatedVehicle:
         self._progress.flush()
 
     def close(self) -> None:
+        for plugin in self.plugins:
+            plugin.close()
         self.server.close()
         if self.truth is not None:
             self.truth.close()

@@ -20,7 +20,7 @@ from .base import AttitudeThrust, Policy
 __all__ = ["BUILTIN_MODULES", "AttitudeThrust", "Policy", "PolicyEntry", "register", "registry"]
 
 #: Modules that register subcommands when imported.
-BUILTIN_MODULES: list[str] = ["controllers.policies.pid_cli"]
+BUILTIN_MODULES: list[str] = ["controllers.policies.pid_cli", "controllers.policies.smp"]
 
 
 @dataclass(frozen=True)

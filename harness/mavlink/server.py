@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import os
 import select
 import time
 from collections import deque
@@ -171,6 +172,8 @@ class VehicleServer:
         self._reported_drops = 0
         self.gcs_seen: set[tuple[int, int]] = set()
         self.tap = tap
+        #: Wall seconds that wait_for_setpoint busy-polls before it blocks in select.
+        self.spin_wall_s = 0.002
         self._last_burst: list[bytes] = []
         self._handlers = {
             _HEARTBEAT: self._on_heartbeat,
@@ -535,6 +538,16 @@ class VehicleServer:
         self.poll(now_s)
         if self._answered:
             return True
+        # Busy-poll first: the answer usually comes within a few hundred microseconds, and
+        # blocking would let this CPU halt. On a VM a halted vCPU is slow to wake and comes back
+        # with cold caches: spinning measured 1.5-1.8x faster lockstep here. sched_yield keeps
+        # the spin harmless when the controller shares our CPU.
+        spin_until = time.monotonic() + min(self.spin_wall_s, timeout_wall_s)
+        while time.monotonic() < spin_until:
+            self.poll(now_s)
+            if self._answered:
+                return True
+            os.sched_yield()
         deadline = time.monotonic() + timeout_wall_s
         while True:
             remaining = deadline - time.monotonic()
