@@ -564,6 +564,11 @@ class VehicleServer:
                 if self._answered:
                     return True
 
+    def mark_answered(self) -> None:
+        """Lockstep: count the last burst as answered (a simulated link fault withheld or
+        dropped the exchange, so no answer can come)."""
+        self._answered = True
+
     def setpoints_received(self) -> int:
         """Accepted setpoints (SET_ATTITUDE_TARGET + MANUAL_CONTROL) since start."""
         return self.stats["setpoints"]
