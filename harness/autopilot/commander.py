@@ -27,7 +27,8 @@ import math
 from dataclasses import dataclass, field
 
 from harness.autopilot.control import PositionController
-from harness.autopilot.modes import MANUAL_MODES, MODE_NAMES, FlightMode, from_px4
+from harness.autopilot.conventions import AutopilotConventions, Px4Conventions
+from harness.autopilot.modes import MANUAL_MODES, MODE_NAMES, FlightMode
 from harness.autopilot.params import (
     OBL_ACT_DISARM,
     OBL_ACT_LAND,
@@ -149,7 +150,16 @@ class CommanderStats:
 class Commander:
     """PX4-like commander on simulation time (see the module docstring for the rules)."""
 
-    def __init__(self, params: ParameterTable, initial_mode: FlightMode = FlightMode.HOLD) -> None:
+    def __init__(
+        self,
+        params: ParameterTable,
+        initial_mode: FlightMode | None = None,
+        conventions: AutopilotConventions | None = None,
+    ) -> None:
+        #: PX4 or ArduPilot dialect (modes, arming results, setpoint semantics, failsafes)
+        self.conventions = conventions if conventions is not None else Px4Conventions()
+        if initial_mode is None:
+            initial_mode = self.conventions.initial_mode
         self.params = params
         self.controller = PositionController(params)
         self.stats = CommanderStats()
@@ -167,6 +177,8 @@ class Commander:
         """Back to boot state: disarmed, initial mode, no crash, no setpoints."""
         self.armed = False
         self.mode = self._initial_mode
+        #: The dialect's mode number the GCS last asked for (ArduPilot), None = canonical
+        self.mode_number: int | None = None
         self.crashed = False
         self.failsafe = False
         self.landed = True
@@ -213,6 +225,8 @@ class Commander:
     @property
     def armable(self) -> bool:
         """What PREARM_CHECK in SYS_STATUS reports (checks that do not depend on the command)."""
+        if self.conventions.prearm_failure(self._now_s, self) is not None:
+            return False
         return not self.crashed and self.landed and self.mode != FlightMode.LAND
 
     @property
@@ -227,9 +241,12 @@ class Commander:
         return out
 
     # ------------------------------------------------------------------ transitions
-    def _set_mode(self, mode: FlightMode, failsafe: bool = False) -> None:
-        if mode != self.mode:
+    def _set_mode(
+        self, mode: FlightMode, failsafe: bool = False, number: int | None = None
+    ) -> None:
+        if mode != self.mode or number != self.mode_number:
             self.mode = mode
+            self.mode_number = number
             self.change_seq += 1
         self.failsafe = failsafe
         self._need_target = True
@@ -299,8 +316,8 @@ class Commander:
                 return MAV_RESULT_ACCEPTED
             reason = None if force else self._arm_refusal(now_s)
             if reason is not None:
-                self._text(SEV_CRITICAL, "Arming denied: " + reason)
-                return MAV_RESULT_TEMPORARILY_REJECTED
+                self._text(SEV_CRITICAL, self.conventions.arm_denied_text(reason))
+                return self.conventions.refused_result
             self._arm(now_s)
             self._text(SEV_INFO, "Armed by external command")
             return MAV_RESULT_ACCEPTED
@@ -309,18 +326,25 @@ class Commander:
         manual_att = self.mode in (FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ACRO)
         if not (force or self.landed or manual_att):
             self._text(SEV_CRITICAL, "Disarming denied: not landed")
-            return MAV_RESULT_TEMPORARILY_REJECTED
+            return self.conventions.refused_result
         self._disarm("Disarmed by external command")
         return MAV_RESULT_ACCEPTED
 
     def _arm_refusal(self, now_s: float) -> str | None:
+        prearm = self.conventions.prearm_failure(now_s, self)
+        if prearm is not None:
+            return prearm
         if self.crashed:
             return "crash detected"
         if not self.landed:
             return "vehicle not landed"
         if self.mode == FlightMode.LAND:
             return "mode not suitable for arming"
-        if self.mode == FlightMode.OFFBOARD and not self.offboard_signal_at(now_s):
+        if (
+            self.mode == FlightMode.OFFBOARD
+            and self.conventions.attitude_mode_needs_signal
+            and not self.offboard_signal_at(now_s)
+        ):
             return "offboard signal lost"
         if self.mode in MANUAL_MODES and not self.manual_signal_at(now_s):
             return "no manual control input"
@@ -329,23 +353,38 @@ class Commander:
     def _cmd_set_mode(self, now_s: float, p: list[float]) -> int:
         if not math.isfinite(p[0]) or not (int(p[0]) & 1):  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
             return MAV_RESULT_DENIED
-        main = int(p[1]) if math.isfinite(p[1]) else 0
-        sub = int(p[2]) if math.isfinite(p[2]) else 0
-        mode = from_px4(main, sub)
-        if mode is None:
-            self._text(SEV_CRITICAL, f"Mode {main}/{sub} not supported")
+        return self._change_mode(now_s, *self.conventions.mode_from_do_set_mode(p))
+
+    def handle_set_mode(self, now_s: float, base_mode: int, custom: int) -> int:
+        """The SET_MODE message (ArduPilot ACKs it as command 11); returns MAV_RESULT."""
+        if not int(base_mode) & 1:  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
             return MAV_RESULT_DENIED
-        if mode == self.mode and not self.failsafe:
+        return self._change_mode(
+            now_s, *self.conventions.mode_from_set_mode(int(base_mode), int(custom))
+        )
+
+    def _change_mode(
+        self, now_s: float, mode: FlightMode | None, number: int | None, label: str
+    ) -> int:
+        conv = self.conventions
+        if mode is None:
+            self._text(SEV_CRITICAL, f"Mode {label} not supported")
+            return conv.unknown_mode_result
+        if mode == self.mode and number == self.mode_number and not self.failsafe:
             return MAV_RESULT_ACCEPTED
         if self.crashed and self.armed:
-            return MAV_RESULT_TEMPORARILY_REJECTED
-        if mode == FlightMode.OFFBOARD and not self.offboard_signal_at(now_s):
+            return conv.refused_result
+        if (
+            mode == FlightMode.OFFBOARD
+            and conv.attitude_mode_needs_signal
+            and not self.offboard_signal_at(now_s)
+        ):
             self._text(SEV_CRITICAL, "Switching to Offboard is currently not available")
             return MAV_RESULT_TEMPORARILY_REJECTED
         if mode in MANUAL_MODES and self.armed and not self.manual_signal_at(now_s):
             self._text(SEV_CRITICAL, f"Switching to {MODE_NAMES[mode]}: no manual control")
-            return MAV_RESULT_TEMPORARILY_REJECTED
-        self._set_mode(mode)
+            return conv.refused_result
+        self._set_mode(mode, number=number)
         return MAV_RESULT_ACCEPTED
 
     def _cmd_takeoff(self, p: list[float]) -> int:
@@ -482,12 +521,23 @@ class Commander:
             self.change_seq += 1
 
         self._land_detector(now_s, dt, state)
+        for severity, text in self.conventions.periodic_texts(now_s, self):
+            self._text(severity, text)
 
         if not self.armed:
             return
         p = self.params
+        conv = self.conventions
+        fs = conv.gcs_failsafe(now_s, self)
+        if fs is not None:
+            self._text(SEV_CRITICAL, "GCS Failsafe")
+            self._set_mode(fs[0], failsafe=True, number=fs[1])
         # offboard loss
-        if self.mode == FlightMode.OFFBOARD and not self.offboard_signal_at(now_s):
+        if (
+            self.mode == FlightMode.OFFBOARD
+            and conv.setpoint_loss_failsafe
+            and not self.offboard_signal_at(now_s)
+        ):
             self._offboard_failsafe()
             if not self.armed:
                 return
@@ -509,7 +559,7 @@ class Commander:
         reached = float(state.pos_ned_m[2]) <= self._takeoff_z + 0.1
         if self.mode == FlightMode.TAKEOFF and not self.landed and reached:
             self._text(SEV_INFO, "Takeoff complete")
-            self._set_mode(FlightMode.HOLD)
+            self._set_mode(FlightMode.HOLD, number=self.mode_number)
         # auto-disarm
         if self.landed:
             landed_for = now_s - self._landed_since_s
@@ -572,7 +622,7 @@ class Commander:
             return IDLE_COMMAND
         mode = self.mode
         if mode == FlightMode.OFFBOARD:
-            cmd = self._offboard_cmd
+            cmd = self.conventions.attitude_command(self, now_s, state)
         elif mode in (FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ACRO):
             cmd = self._manual_command()
         else:

@@ -1,0 +1,163 @@
+"""Autopilot conventions of the simulated vehicle: what differs between PX4 and ArduPilot.
+
+The commander, the MAVLink server and the telemetry scheduler ask one
+:class:`AutopilotConventions` object (``commander.conventions``) for everything that is
+dialect-specific: HEARTBEAT identity and mode encoding, how DO_SET_MODE / SET_MODE are read, which
+mode flies SET_ATTITUDE_TARGET and how its thrust is interpreted, pre-arm checks, failure results,
+default streams and the parameter wire encoding. Flight physics and the internal modes
+(:class:`~harness.autopilot.modes.FlightMode`) are shared. A third autopilot is one new subclass
+plus an entry in :data:`CONVENTIONS`.
+
+The PX4 conventions here reproduce the behaviour the vehicle had before the split, unchanged;
+ArduCopter's live in :mod:`harness.autopilot.ardupilot`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from harness.autopilot.modes import MODE_NAMES, FlightMode, custom_mode, from_px4
+from harness.autopilot.params import ParamSpec
+
+if TYPE_CHECKING:  # pragma: no cover
+    from harness.autopilot.commander import Commander
+    from harness.dynamics.state import InnerLoopCommand, VehicleState
+
+MAV_AUTOPILOT_PX4 = 12
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_RESULT_TEMPORARILY_REJECTED = 1
+
+# base_mode flags
+_CUSTOM = 1
+_AUTO = 4
+_GUIDED = 8
+_STAB = 16
+_MANUAL = 64
+
+_PX4_BASE_FLAGS: dict[FlightMode, int] = {
+    FlightMode.MANUAL: _CUSTOM | _MANUAL | _STAB,
+    FlightMode.STABILIZED: _CUSTOM | _MANUAL | _STAB,
+    FlightMode.ACRO: _CUSTOM | _MANUAL,
+    FlightMode.ALTCTL: _CUSTOM | _MANUAL | _STAB,
+    FlightMode.POSCTL: _CUSTOM | _MANUAL | _STAB,
+    FlightMode.OFFBOARD: _CUSTOM | _AUTO | _GUIDED | _STAB,
+    FlightMode.HOLD: _CUSTOM | _AUTO | _GUIDED | _STAB,
+    FlightMode.LAND: _CUSTOM | _AUTO | _GUIDED | _STAB,
+    FlightMode.TAKEOFF: _CUSTOM | _AUTO | _GUIDED | _STAB,
+}
+
+
+class AutopilotConventions:
+    """Interface (with PX4 defaults where PX4 is the natural base). Stateless except for what
+    a subclass keeps about the pre-arm report schedule."""
+
+    name = "?"
+    mav_autopilot = 0
+    #: MAVLink parameter values of INT32 parameters: bytewise (PX4) or C cast to float (ArduPilot)
+    param_bytewise = True
+    #: COMMAND_ACK result of a refused arm / mode change
+    refused_result = MAV_RESULT_TEMPORARILY_REJECTED
+    #: COMMAND_ACK result of a mode the vehicle does not have
+    unknown_mode_result = 2  # MAV_RESULT_DENIED
+    #: Switching to the attitude-control mode needs a live setpoint stream (PX4 offboard rule)
+    attitude_mode_needs_signal = True
+    #: Losing the setpoint stream in the attitude mode triggers the COM_OBL_RC_ACT failsafe (PX4)
+    setpoint_loss_failsafe = True
+    #: Telemetry streams flow without being asked for (PX4); ArduCopter waits for requests
+    streams_by_default = True
+    #: Mode after boot
+    initial_mode = FlightMode.HOLD
+
+    # -- identity and modes -----------------------------------------------------------------
+    def custom_mode(self, mode: FlightMode, number: int | None) -> int:
+        """HEARTBEAT.custom_mode of ``mode``; ``number``: the mode number last asked for."""
+        raise NotImplementedError
+
+    def base_mode(self, mode: FlightMode, number: int | None = None) -> int:
+        return _PX4_BASE_FLAGS[mode]
+
+    def mode_name(self, mode: FlightMode, number: int | None) -> str:
+        return MODE_NAMES[mode]
+
+    def mode_from_do_set_mode(self, p: list[float]) -> tuple[FlightMode | None, int | None, str]:
+        """DO_SET_MODE params -> (internal mode or None, the dialect's mode number, label)."""
+        raise NotImplementedError
+
+    def mode_from_set_mode(
+        self, base_mode: int, custom: int
+    ) -> tuple[FlightMode | None, int | None, str]:
+        """SET_MODE message -> same as :meth:`mode_from_do_set_mode`."""
+        raise NotImplementedError
+
+    # -- parameters and streams -------------------------------------------------------------
+    def extra_params(self) -> list[ParamSpec]:
+        return []
+
+    def default_intervals(self, px4_defaults: dict[int, float | None]) -> dict[int, float | None]:
+        return dict(px4_defaults)
+
+    # -- arming -----------------------------------------------------------------------------
+    def prearm_failure(self, now_s: float, commander: Commander) -> str | None:
+        """A pre-arm check that fails now (reported in SYS_STATUS PREARM_CHECK), or None."""
+        return None
+
+    def arm_denied_text(self, reason: str) -> str:
+        return "Arming denied: " + reason
+
+    def periodic_texts(self, now_s: float, commander: Commander) -> list[tuple[int, str]]:
+        """STATUSTEXTs the autopilot sends on its own each tick (e.g. pre-arm reports)."""
+        return []
+
+    # -- setpoints --------------------------------------------------------------------------
+    def thrust_is_raw(self, params) -> bool:
+        return True
+
+    def attitude_command(
+        self, commander: Commander, now_s: float, state: VehicleState
+    ) -> InnerLoopCommand:
+        """What the attitude-control mode flies this tick (PX4: the last setpoint as is)."""
+        return commander._offboard_cmd
+
+    # -- failsafes --------------------------------------------------------------------------
+    def on_heartbeat(self, now_s: float, src_system: int, params) -> None:
+        """A HEARTBEAT from another system arrived (GCS failsafe bookkeeping)."""
+
+    def gcs_failsafe(
+        self, now_s: float, commander: Commander
+    ) -> tuple[FlightMode, int | None] | None:
+        """A mode to switch to because the ground station was lost, or None."""
+        return None
+
+
+class Px4Conventions(AutopilotConventions):
+    name = "PX4"
+    mav_autopilot = MAV_AUTOPILOT_PX4
+
+    def custom_mode(self, mode: FlightMode, number: int | None) -> int:
+        return custom_mode(mode)
+
+    def mode_from_do_set_mode(self, p: list[float]) -> tuple[FlightMode | None, int | None, str]:
+        main = int(p[1]) if math.isfinite(p[1]) else 0
+        sub = int(p[2]) if math.isfinite(p[2]) else 0
+        return from_px4(main, sub), None, f"{main}/{sub}"
+
+    def mode_from_set_mode(
+        self, base_mode: int, custom: int
+    ) -> tuple[FlightMode | None, int | None, str]:
+        main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
+        return from_px4(main, sub), None, f"{main}/{sub}"
+
+
+def conventions_for(flavor: str) -> AutopilotConventions:
+    """``"px4"`` or ``"ardupilot"`` -> a fresh conventions object."""
+    from harness.autopilot.ardupilot import ArduCopterConventions
+
+    table = {"px4": Px4Conventions, "ardupilot": ArduCopterConventions}
+    try:
+        return table[flavor]()
+    except KeyError:
+        raise ValueError(f"unknown autopilot flavor {flavor!r}; choose px4 or ardupilot") from None
+
+
+FLAVORS = ("px4", "ardupilot")
