@@ -55,6 +55,19 @@ def add_vehicle_parser(subparsers) -> None:
     )
     p.add_argument("--aircraft", default="smp_quad", help="JSBSim model in aircraft/")
     p.add_argument(
+        "--flavor",
+        choices=["px4", "ardupilot"],
+        default="px4",
+        help="autopilot dialect: px4 (PX4 SITL: udpout 14540/14550, streams by default) or "
+        "ardupilot (ArduCopter 4.x SITL: tcpin 5760, mode numbers, GUID_OPTIONS, streams only "
+        "on request, PreArm reports)",
+    )
+    p.add_argument(
+        "--no-default-link",
+        action="store_true",
+        help="ardupilot: do not open the default tcpin://0.0.0.0:5760, only the --mavlink links",
+    )
+    p.add_argument(
         "--clock",
         choices=["realtime", "lockstep"],
         default="realtime",
@@ -88,7 +101,9 @@ def add_vehicle_parser(subparsers) -> None:
         action="append",
         metavar="URL",
         help="MAVLink link in MAVSDK syntax (udpin://, udpout://, tcpin://, tcpout://, "
-        "serial://); repeatable. Default: udpout://127.0.0.1:14540 and udpout://127.0.0.1:14550",
+        "serial://); repeatable. Default px4: udpout://127.0.0.1:14540 and "
+        "udpout://127.0.0.1:14550 (replaced by --mavlink); ardupilot: tcpin://0.0.0.0:5760 "
+        "plus every --mavlink",
     )
     p.add_argument("--physics-hz", type=_positive_float, default=360.0, help="physics rate [Hz]")
     p.add_argument("--control-hz", type=_positive_float, default=36.0, help="control tick [Hz]")
@@ -125,8 +140,13 @@ def vehicle_command(args: argparse.Namespace) -> int:
     from harness.dynamics.fdm import FdmConfig
     from harness.mavlink.signing import read_signing_key
     from harness.sensors import SensorSuiteConfig
-    from harness.vehicle import PX4_SITL_LINKS, VehicleConfig, main_loop
+    from harness.vehicle import ARDUPILOT_SITL_LINKS, PX4_SITL_LINKS, VehicleConfig, main_loop
 
+    user_links = tuple(args.mavlink or ())
+    if args.flavor == "ardupilot":
+        links = (() if args.no_default_link else ARDUPILOT_SITL_LINKS) + user_links
+    else:
+        links = user_links or PX4_SITL_LINKS
     try:
         key = read_signing_key(args.signing_key) if args.signing_key else None
         config = VehicleConfig(
@@ -140,7 +160,8 @@ def vehicle_command(args: argparse.Namespace) -> int:
                 lockstep_start=LockstepStart(args.lockstep_start),
             ),
             sensors=SensorSuiteConfig.noise_free() if args.noise_free else SensorSuiteConfig(),
-            links=tuple(args.mavlink) if args.mavlink else PX4_SITL_LINKS,
+            links=links,
+            flavor=args.flavor,
             seed=args.seed,
             signing_key=key,
             duration_s=args.duration,
@@ -153,7 +174,7 @@ def vehicle_command(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     speed = "as fast as possible" if args.speed == 0 else f"{args.speed:g}x wall clock"
     print(
-        f"sitl vehicle: {args.aircraft}, {args.clock} clock ({speed}), physics "
+        f"sitl vehicle: {args.aircraft} ({args.flavor}), {args.clock} clock ({speed}), physics "
         f"{args.physics_hz:g} Hz, control {args.control_hz:g} Hz, seed {args.seed}",
         file=sys.stderr,
     )

@@ -27,6 +27,7 @@ from typing import TextIO
 import numpy as np
 
 from harness.autopilot.commander import Commander
+from harness.autopilot.conventions import conventions_for
 from harness.autopilot.params import ParameterTable
 from harness.clock import ClockConfig, ClockMode, LockstepStart, SimClock
 from harness.dynamics.crash import CrashDetector
@@ -37,6 +38,8 @@ from harness.recording import TlogWriter, TruthRecorder
 from harness.sensors import SensorReadings, SensorSuite, SensorSuiteConfig
 
 PX4_SITL_LINKS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
+#: ArduCopter SITL's first serial port: a TCP server on 5760 (MAVProxy/`fly` connect as clients).
+ARDUPILOT_SITL_LINKS = ("tcpin://0.0.0.0:5760",)
 
 # SIM_* parameters that map onto sensor settings (name -> (sensor field, scale to SI)).
 SIM_PARAM_TO_SENSOR = {
@@ -104,6 +107,8 @@ class VehicleConfig:
     tlog: Path | None = None
     params: dict[str, float] = field(default_factory=dict)
     plugins: tuple[VehiclePlugin, ...] = ()
+    #: MAVLink dialect and autopilot behaviour: "px4" or "ardupilot" (ArduCopter 4.x)
+    flavor: str = "px4"
 
     def __post_init__(self) -> None:
         if abs(self.fdm.physics_hz - self.clock.physics_hz) > 1e-9:
@@ -145,11 +150,14 @@ class SimulatedVehicle:
         self.fdm = QuadrotorFdm(config.fdm)
         self.sensors = SensorSuite(config.sensors, seeds[0], config.fdm.origin_alt_msl_m)
         self.crash = CrashDetector()
+        conventions = conventions_for(config.flavor)
         self.params = ParameterTable.px4_defaults()
+        for spec in conventions.extra_params():
+            self.params.add(spec)
         for name, value in config.params.items():
             self.params.set(name, value)
         self._wire_sim_params()
-        self.commander = Commander(self.params)
+        self.commander = Commander(self.params, conventions=conventions)
         self.clock = SimClock(config.clock)
         self.truth = TruthRecorder(config.truth_csv) if config.truth_csv else None
         self.tlog = TlogWriter(config.tlog) if config.tlog else None
@@ -291,11 +299,18 @@ class SimulatedVehicle:
             self.clock.restart_pacing()
             return False
         if wait_first and self.server.setpoints_received() == 0:
+            last_resend = time.monotonic()
             while not self._stop.is_set():
-                if self.server.wait_for_setpoint(now_s, 1.0):
+                if self.server.wait_for_setpoint(now_s, 0.05):
                     return True
                 estimate, readings = self._last_io
-                self.server.publish(now_s, estimate, readings, self.crash.crashed, resend=True)
+                if self.server.clock_stream_pending():
+                    # streams only on request (ArduPilot): the controller just asked for its
+                    # clock message; publish this tick afresh so that it gets a sample to answer
+                    self.server.publish(now_s, estimate, readings, self.crash.crashed)
+                elif time.monotonic() - last_resend >= 1.0:
+                    last_resend = time.monotonic()
+                    self.server.publish(now_s, estimate, readings, self.crash.crashed, resend=True)
             return False
         speed = self.config.clock.speed
         free_run_wait_s = self.config.clock.tick_s / speed if speed > 0 else 0.001

@@ -163,6 +163,7 @@ class ArduCopterConventions(AutopilotConventions):
     setpoint_loss_failsafe = False
     streams_by_default = False
     initial_mode = FlightMode.STABILIZED
+    data_streams = DATA_STREAMS
 
     def __init__(self) -> None:
         self._next_prearm_report_s = 0.0

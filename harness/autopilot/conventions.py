@@ -15,7 +15,7 @@ ArduCopter's live in :mod:`harness.autopilot.ardupilot`.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 from harness.autopilot.modes import MODE_NAMES, FlightMode, custom_mode, from_px4
 from harness.autopilot.params import ParamSpec
@@ -68,6 +68,8 @@ class AutopilotConventions:
     streams_by_default = True
     #: Mode after boot
     initial_mode = FlightMode.HOLD
+    #: REQUEST_DATA_STREAM groups (MAV_DATA_STREAM id -> message ids); PX4 has none
+    data_streams: ClassVar[dict[int, tuple[int, ...]]] = {}
 
     # -- identity and modes -----------------------------------------------------------------
     def custom_mode(self, mode: FlightMode, number: int | None) -> int:

@@ -71,9 +71,11 @@ SEV_INFO = 6
 # ids of incoming messages we handle
 _HEARTBEAT = 0
 _PING = 4
+_SET_MODE = 11
 _PARAM_REQUEST_READ = 20
 _PARAM_REQUEST_LIST = 21
 _PARAM_SET = 23
+_REQUEST_DATA_STREAM = 66
 _MANUAL_CONTROL = 69
 _COMMAND_INT = 75
 _COMMAND_LONG = 76
@@ -156,7 +158,12 @@ class VehicleServer:
             raise
         self._parsers = [self._make_parser() for _ in self.links]
         self.framer = Framer(system_id, component_id, signing_key)
-        self.scheduler = StreamScheduler()
+        #: PX4 or ArduPilot dialect (harness.autopilot.conventions), from the commander
+        self.conventions = self.commander.conventions
+        self.scheduler = StreamScheduler(
+            self.conventions.default_intervals(tm.DEFAULT_INTERVALS_S)
+        )
+        self._last_burst_had_clock = False
         self.telemetry = TelemetryEncoder(self.framer, self.commander, self.stats)
         self._replies: list[bytes] = []
         self._param_queue: deque[int] = deque()
@@ -178,6 +185,8 @@ class VehicleServer:
         self._handlers = {
             _HEARTBEAT: self._on_heartbeat,
             _PING: self._on_ping,
+            _SET_MODE: self._on_set_mode,
+            _REQUEST_DATA_STREAM: self._on_request_data_stream,
             _PARAM_REQUEST_READ: self._on_param_request_read,
             _PARAM_REQUEST_LIST: self._on_param_request_list,
             _PARAM_SET: self._on_param_set,
@@ -297,6 +306,25 @@ class VehicleServer:
     # ------------------------------------------------------------------ handlers
     def _on_heartbeat(self, m, src_sys, src_comp):
         self.gcs_seen.add((src_sys, src_comp))
+        self.conventions.on_heartbeat(self._now_s, src_sys, self.params)
+
+    def _on_set_mode(self, m, src_sys, src_comp):
+        """SET_MODE: ArduPilot answers with a COMMAND_ACK for "command" 11 (the message id)."""
+        result = self.commander.handle_set_mode(self._now_s, m.base_mode, m.custom_mode)
+        if not self.conventions.streams_by_default:  # ArduPilot; PX4 sends no ACK for it
+            self._replies.append(self.telemetry.command_ack(_SET_MODE, result, src_sys, src_comp))
+
+    def _on_request_data_stream(self, m, src_sys, src_comp):
+        """REQUEST_DATA_STREAM (ArduPilot stream groups, what MAVProxy sends); PX4 ignores it."""
+        groups = self.conventions.data_streams
+        ids = groups.get(int(m.req_stream_id))
+        if not ids:
+            self.stats["ignored"] += 1
+            return
+        rate = float(m.req_message_rate)
+        interval_us = -1.0 if (m.start_stop == 0 or rate <= 0) else 1e6 / rate
+        for mid in ids:
+            self.scheduler.set_interval_us(mid, interval_us)
 
     def _on_ping(self, m, src_sys, src_comp):
         if m.target_system == 0:  # a request (a reply would target us)
@@ -394,9 +422,8 @@ class VehicleServer:
         pt = self.params
         name = pt.name_at(index)
         spec = pt.spec(name)
-        return self.telemetry.param_value(
-            name, pt.wire_value(name), spec.param_type, len(pt), index
-        )
+        value = pt.wire_value(name) if self.conventions.param_bytewise else pt[name]
+        return self.telemetry.param_value(name, value, spec.param_type, len(pt), index)
 
     def _on_param_request_list(self, m, src_sys, src_comp):
         self._param_queue = deque(range(len(self.params)))
@@ -424,7 +451,8 @@ class VehicleServer:
             return
         spec = pt.spec(name)
         raw = float(m.param_value)
-        if spec.param_type == MAV_PARAM_TYPE_INT32 and 1 <= int(m.param_type) <= 8:
+        bytewise = self.conventions.param_bytewise
+        if bytewise and spec.param_type == MAV_PARAM_TYPE_INT32 and 1 <= int(m.param_type) <= 8:
             value = decode_wire(MAV_PARAM_TYPE_INT32, raw)
         else:
             value = raw
@@ -512,6 +540,7 @@ class VehicleServer:
         burst = self.telemetry.encode(due, now_s, state)
         self._last_burst = burst
         frames.extend(burst)
+        self._last_burst_had_clock = bool(due) and due[-1] == tm.LOCAL_POSITION_NED
         if due and due[-1] == tm.LOCAL_POSITION_NED:
             self._burst_tb_ms = int(now_s * 1000.0 + 0.5) & 0xFFFFFFFF
             self._answered = False
@@ -568,6 +597,14 @@ class VehicleServer:
         """Lockstep: count the last burst as answered (a simulated link fault withheld or
         dropped the exchange, so no answer can come)."""
         self._answered = True
+
+    def clock_stream_pending(self) -> bool:
+        """LOCAL_POSITION_NED (the lockstep clock) is now scheduled but was not in the last
+        burst: an autopilot that streams only on request (ArduPilot) was just asked for it."""
+        return (
+            not self._last_burst_had_clock
+            and self.scheduler.intervals.get(tm.LOCAL_POSITION_NED) is not None
+        )
 
     def setpoints_received(self) -> int:
         """Accepted setpoints (SET_ATTITUDE_TARGET + MANUAL_CONTROL) since start."""

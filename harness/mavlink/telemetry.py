@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 from harness.autopilot.commander import Commander
-from harness.autopilot.modes import FlightMode, custom_mode
+from harness.autopilot.modes import FlightMode
 from harness.dynamics.state import VehicleState
 from harness.mavlink.wire import Framer, message_type
 from harness.sensors.readings import SensorReadings
@@ -328,9 +328,11 @@ class TelemetryEncoder:
     # -- encoders ---------------------------------------------------------------------------
     def _heartbeat(self, now_s, tb_ms, t_us, st):
         c = self.commander
-        base = _BASE_FLAGS[c.mode] | (_ARMED if c.armed else 0)
-        return self.framer.pack(self._t[HEARTBEAT], custom_mode(c.mode), 2, 12, base,
-                                c.system_status, 3)
+        conv = c.conventions  # PX4 or ArduPilot: autopilot id, mode encoding, base_mode flags
+        mode, number = c.mode, c.mode_number
+        base = conv.base_mode(mode, number) | (_ARMED if c.armed else 0)
+        return self.framer.pack(self._t[HEARTBEAT], conv.custom_mode(mode, number), 2,
+                                conv.mav_autopilot, base, c.system_status, 3)
 
     def _autopilot_version(self, now_s, tb_ms, t_us, st):
         zeros8 = (0,) * 8
