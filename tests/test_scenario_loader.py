@@ -170,7 +170,7 @@ def test_events_timeline():
 @pytest.mark.parametrize(
     ("event", "key", "words"),
     [
-        ('t_s = 1\ntype = "gust"', "events[0].type", "unknown event type 'gust'"),
+        ('t_s = 1\ntype = "tornado"', "events[0].type", "unknown event type 'tornado'"),
         ('t_s = 1\ntype = "marker"\ncolour = 1', "events[0].colour", "unknown key"),
         ('t_s = 30\ntype = "marker"', "events[0].t_s", "<= 20"),
         ('t_s = 1\nduration_s = 30\ntype = "marker"', "events[0].duration_s", "after the run"),

@@ -58,7 +58,7 @@ def load_run_data(scenario: Scenario, paths: RunPaths) -> RunData:
             controller = None
     return RunData(
         truth,
-        scenario.setpoints,
+        scenario.metric_setpoints,
         scenario.duration_s,
         controller,
         alt_reference=scenario.alt_reference,

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from harness.scenario.criteria import Criterion, CriterionSyntaxError, parse_criterion
 from harness.scenario.errors import ScenarioError
 from harness.scenario.metrics import SetpointSchedule
@@ -64,6 +66,200 @@ class EventType:
     params: Mapping[str, EventParam] = field(default_factory=dict)
 
 
+def _f(default: float | None = None, *, required: bool = False, min=None, max=None) -> EventParam:
+    return EventParam("float", required=required, default=default, min=min, max=max)
+
+
+#: measurement channels of the sensor_* events (implemented in harness/events/channels.py)
+CHANNEL_NAMES = (
+    "alt", "north", "east",
+    "estimate.alt", "estimate.north", "estimate.east", "estimate.vn", "estimate.ve",
+    "estimate.vd", "estimate.roll", "estimate.pitch", "estimate.yaw",
+    "baro.alt", "rangefinder.distance",
+    "gps.north", "gps.east", "gps.alt", "gps.vn", "gps.ve", "gps.vd",
+    "imu.accel_x", "imu.accel_y", "imu.accel_z", "imu.gyro_x", "imu.gyro_y", "imu.gyro_z",
+)  # fmt: skip
+
+
+def _vehicle_event_types() -> list[EventType]:
+    """The perturbations executed by the vehicle (``harness/events``), see docs/scenarios.md."""
+    channel = EventParam("choice", default="alt", choices=CHANNEL_NAMES)
+    direction = EventParam(
+        "choice", default="north", choices=("north", "east", "south", "west", "up", "down")
+    )
+    link_dir = EventParam("choice", default="both", choices=("both", "to_vehicle", "to_controller"))
+    sensor = [
+        ("sensor_noise", "additive white noise on a measurement channel",
+         {"std": _f(required=True, min=0.0),
+          "distribution": EventParam("choice", default="gaussian",
+                                     choices=("gaussian", "uniform"))}),
+        ("sensor_bias", "a constant offset added to the channel", {"bias": _f(required=True)}),
+        ("sensor_drift", "a ramp: rate_per_s x time since the start",
+         {"rate_per_s": _f(required=True)}),
+        ("sensor_spikes", "outliers of +-magnitude on a fraction of the samples",
+         {"magnitude": _f(required=True), "probability": _f(0.05, min=0.0, max=1.0)}),
+        ("sensor_stuck", "the channel reports value (default: its value at the start)",
+         {"value": _f()}),
+        ("sensor_freeze", "the channel holds its value at the start", {}),
+        ("sensor_dropout", "no samples (probability 1) or a fraction of them lost",
+         {"probability": _f(1.0, min=0.0, max=1.0)}),
+        ("sensor_delay", "the channel reports what it measured delay_s earlier",
+         {"delay_s": _f(required=True, min=0.0, max=10.0)}),
+        ("sensor_clamp", "the channel clamped to [min, max] (input clamping)",
+         {"min": _f(), "max": _f()}),
+        ("sensor_scale", "the channel multiplied by gain", {"gain": _f(required=True)}),
+    ]  # fmt: skip
+    types = [
+        EventType(name, desc, "vehicle", "interval", {"channel": channel, **params})
+        for name, desc, params in sensor
+    ]
+    types += [
+        EventType(
+            "controller_pause",
+            "the vehicle ignores new setpoints and holds the last command (lockstep keeps "
+            "running; the offboard signal stays alive), then resumes",
+            "vehicle",
+            "interval",
+        ),
+        EventType(
+            "push",
+            "an external force of force_n newtons in a direction (or azimuth_deg from north, "
+            "horizontal) at the CG for the event's duration",
+            "vehicle",
+            "interval",
+            {
+                "force_n": _f(required=True, min=0.0, max=200.0),
+                "direction": direction,
+                "azimuth_deg": _f(min=-360.0, max=360.0),
+            },
+        ),
+        EventType(
+            "impulse",
+            "an impulse of impulse_ns newton seconds, delivered over one control tick",
+            "vehicle",
+            "instant",
+            {
+                "impulse_ns": _f(required=True, min=0.0, max=50.0),
+                "direction": direction,
+                "azimuth_deg": _f(min=-360.0, max=360.0),
+            },
+        ),
+        EventType(
+            "wind",
+            "steady wind (JSBSim atmosphere): speed_mps blowing from from_deg (meteorological, "
+            "0 = from north), plus down_mps; an interval restores the previous wind at its end",
+            "vehicle",
+            "either",
+            {
+                "speed_mps": _f(required=True, min=0.0, max=40.0),
+                "from_deg": _f(0.0, min=-360.0, max=360.0),
+                "down_mps": _f(0.0, min=-10.0, max=10.0),
+            },
+        ),
+        EventType(
+            "turbulence",
+            "JSBSim turbulence: milspec or tustin (Dryden spectrum, MIL-F-8785C) with "
+            "wind_20ft_mps and severity (probability-of-exceedance index 1-7), or culp with gain",
+            "vehicle",
+            "interval",
+            {
+                "model": EventParam(
+                    "choice", default="milspec", choices=("milspec", "tustin", "culp")
+                ),
+                "wind_20ft_mps": _f(5.0, min=0.0, max=40.0),
+                "severity": EventParam("int", default=3, min=0, max=7),
+                "gain": _f(1.0, min=0.0, max=10.0),
+            },
+        ),
+        EventType(
+            "gust",
+            "JSBSim cosine gust: magnitude_mps towards direction, ramping up over rise_s, "
+            "steady for the event's duration, down over decay_s",
+            "vehicle",
+            "either",
+            {
+                "magnitude_mps": _f(required=True, min=0.0, max=40.0),
+                "direction": direction,
+                "azimuth_deg": _f(min=-360.0, max=360.0),
+                "rise_s": _f(0.5, min=0.0),
+                "decay_s": _f(0.5, min=0.0),
+            },
+        ),
+        EventType(
+            "payload",
+            "extra payload mass_kg at the CG (an interval drops it at the end)",
+            "vehicle",
+            "either",
+            {"mass_kg": _f(required=True, min=0.0, max=5.0)},
+        ),
+        EventType(
+            "motor_fault",
+            "motor (1 FR, 2 AL, 3 FL, 4 AR) at thrust_scale of its thrust (0 = out), like "
+            "ArduPilot SIM_ENGINE_FAIL / SIM_ENGINE_MUL",
+            "vehicle",
+            "either",
+            {
+                "motor": EventParam("int", default=1, min=1, max=4),
+                "thrust_scale": _f(0.0, min=0.0, max=1.0),
+            },
+        ),
+        EventType(
+            "thrust_clamp",
+            "the collective thrust command clamped to [min_norm, max_norm]",
+            "vehicle",
+            "interval",
+            {"min_norm": _f(0.0, min=0.0, max=1.0), "max_norm": _f(1.0, min=0.0, max=1.0)},
+        ),
+        EventType(
+            "setpoint_offset",
+            "the controller's target moves by alt_m/north_m/east_m: the vehicle reports its "
+            "position shifted by minus the offset (the metrics' setpoint moves with it)",
+            "vehicle",
+            "interval",
+            {
+                "alt_m": _f(0.0, min=-100.0, max=100.0),
+                "north_m": _f(0.0, min=-100.0, max=100.0),
+                "east_m": _f(0.0, min=-100.0, max=100.0),
+            },
+        ),
+        EventType(
+            "link_fault",
+            "MAVLink link between vehicle and controller: latency_s + jitter_s (uniform, "
+            "order kept) and loss (probability per datagram), in sim time, seeded",
+            "vehicle",
+            "interval",
+            {
+                "latency_s": _f(0.0, min=0.0, max=5.0),
+                "jitter_s": _f(0.0, min=0.0, max=5.0),
+                "loss": _f(0.0, min=0.0, max=1.0),
+                "direction": link_dir,
+            },
+        ),
+        EventType(
+            "link_outage",
+            "the MAVLink link is cut (burst outage): nothing passes in direction",
+            "vehicle",
+            "interval",
+            {"direction": link_dir},
+        ),
+    ]
+    return types
+
+
+def exclusive_key(event: Event) -> tuple | None:
+    """Events with the same key cannot overlap in time (they set the same thing)."""
+    t, p = event.type, event.params
+    if t in ("controller_pause", "wind", "turbulence", "payload", "thrust_clamp", "gust"):
+        return (t,)
+    if t == "motor_fault":
+        return (t, p["motor"])
+    if t in ("sensor_stuck", "sensor_freeze"):
+        return ("sensor_stuck", p["channel"])
+    if t in ("link_outage", "link_fault"):
+        return ("link", t)
+    return None
+
+
 EVENT_TYPES: dict[str, EventType] = {
     t.name: t
     for t in [
@@ -89,6 +285,7 @@ EVENT_TYPES: dict[str, EventType] = {
             "runner",
             "interval",
         ),
+        *_vehicle_event_types(),
     ]
 }
 
@@ -154,6 +351,12 @@ class Scenario:
     criteria: tuple[Criterion, ...]
     source: str = field(repr=False, default="")
     alt_reference: str = "agl"
+    #: what the metrics measure against: ``setpoints`` plus the setpoint_offset events
+    reference: SetpointSchedule | None = None
+
+    @property
+    def metric_setpoints(self) -> SetpointSchedule:
+        return self.reference if self.reference is not None else self.setpoints
 
     def event_spans(self) -> list[tuple[float, float]]:
         return [(e.t_s, e.end_s) for e in self.events]
@@ -400,6 +603,45 @@ def _event_params(v: _Validator, etype: EventType, raw: Any, path: tuple[Any, ..
     return out
 
 
+def _check_event_params(v: _Validator, type_name: str, params: dict, path: tuple) -> None:
+    """Constraints between the parameters of one event."""
+    if type_name == "sensor_clamp":
+        lo, hi = params["min"], params["max"]
+        if lo is None and hi is None:
+            raise v.error(path, "sensor_clamp needs min, max or both")
+        if lo is not None and hi is not None and not lo < hi:
+            raise v.error((*path, "max"), f"expected max > min, got min = {lo:g}, max = {hi:g}")
+    if type_name == "thrust_clamp" and not params["min_norm"] < params["max_norm"]:
+        raise v.error(
+            (*path, "max_norm"),
+            f"expected max_norm > min_norm, got min_norm = {params['min_norm']:g}, "
+            f"max_norm = {params['max_norm']:g}",
+        )
+    if type_name == "setpoint_offset" and not any(
+        params[k] for k in ("alt_m", "north_m", "east_m")
+    ):
+        raise v.error(path, "setpoint_offset needs a non-zero alt_m, north_m or east_m")
+
+
+def reference_setpoints(setpoints: SetpointSchedule, events: Sequence[Event]) -> SetpointSchedule:
+    """The setpoint schedule with the offsets of ``setpoint_offset`` events added (metrics)."""
+    offsets = [e for e in events if e.type == "setpoint_offset"]
+    if not offsets:
+        return setpoints
+    times = sorted({0.0, *setpoints.t_s.tolist(), *(e.t_s for e in offsets),
+                    *(e.end_s for e in offsets)})  # fmt: skip
+    rows = []
+    for t in times:
+        alt, north, east = (float(a[0]) for a in setpoints.at(np.array([t])))
+        for e in offsets:
+            if e.t_s <= t < e.end_s:
+                alt += e.params["alt_m"]
+                north += e.params["north_m"]
+                east += e.params["east_m"]
+        rows.append((t, alt, north, east))
+    return SetpointSchedule.from_rows(rows)
+
+
 def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: str) -> Scenario:
     for key in data:
         if key in SCENARIO_KEYS:
@@ -594,8 +836,23 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
         if etype.span == "interval" and end == t:
             raise v.error(p, f"event type '{type_name}' needs duration_s or until_s")
         params = _event_params(v, etype, raw.get("params"), (*p, "params"))
+        _check_event_params(v, type_name, params, (*p, "params"))
         label = v.string(raw.get("label", ""), (*p, "label"))
         events.append(Event(i, type_name, t, end, params, label or type_name))
+    # vehicle events that set the same thing cannot overlap
+    by_key: dict[tuple, list[Event]] = {}
+    for e in events:
+        key = exclusive_key(e)
+        if key is not None:
+            by_key.setdefault(key, []).append(e)
+    for group in by_key.values():
+        for a, b in itertools.pairwise(sorted(group, key=lambda e: (e.t_s, e.index))):
+            if b.t_s < a.end_s or b.t_s == a.t_s:
+                raise v.error(
+                    ("events", b.index, "t_s"),
+                    f"overlaps events[{a.index}] ({a.type} at {a.t_s:g}-{a.end_s:g} s), which "
+                    f"sets the same thing; expected t_s >= {a.end_s:g}",
+                )
     # events of the same process-level kind cannot overlap (stopping a stopped process ...)
     runner_events = sorted((e for e in events if e.handled_by == "runner"), key=lambda e: e.t_s)
     for a, b in itertools.pairwise(runner_events):
@@ -639,6 +896,7 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
         criteria=tuple(criteria),
         source=source,
         alt_reference=alt_reference,
+        reference=reference_setpoints(setpoints, events),
     )
 
 
