@@ -127,6 +127,13 @@ def add_vehicle_parser(subparsers) -> None:
         help="zero every sensor noise, bias walk and drift (the SIM_* parameters still apply)",
     )
     p.add_argument(
+        "--scenario",
+        type=Path,
+        metavar="FILE",
+        help="run the vehicle-executed events of this scenario file's [[events]] timeline "
+        "(perturbations, sensor/actuator/link faults; see docs/scenarios.md)",
+    )
+    p.add_argument(
         "--progress",
         action="store_true",
         help="print 'progress t_s=... rtf=...' to stdout once per sim second",
@@ -142,6 +149,16 @@ def vehicle_command(args: argparse.Namespace) -> int:
     from harness.sensors import SensorSuiteConfig
     from harness.vehicle import ARDUPILOT_SITL_LINKS, PX4_SITL_LINKS, VehicleConfig, main_loop
 
+    from harness.events.engine import EventEngine
+    from harness.scenario import ScenarioError, load_scenario
+
+    events = ()
+    if args.scenario is not None:
+        try:
+            events = load_scenario(args.scenario).events
+        except ScenarioError as exc:
+            print(f"sitl vehicle: error: {exc.one_line()}", file=sys.stderr)
+            return EXIT_USAGE
     user_links = tuple(args.mavlink or ())
     if args.flavor == "ardupilot":
         links = (() if args.no_default_link else ARDUPILOT_SITL_LINKS) + user_links
@@ -168,6 +185,7 @@ def vehicle_command(args: argparse.Namespace) -> int:
             truth_csv=args.truth_csv,
             tlog=args.tlog,
             params=dict(args.param),
+            plugins=(EventEngine(events, seed=args.seed),),
         )
     except (ValueError, OSError, KeyError) as exc:
         print(f"sitl vehicle: error: {exc}", file=sys.stderr)
