@@ -1,6 +1,7 @@
 """``fly``: the controller process. One subcommand per policy (``fly pid``, later ``fly smp``).
 
-The same process flies the simulated vehicle and a real PX4 multirotor: only ``--connect`` changes.
+The same process flies the simulated vehicle and a real PX4 or ArduPilot (ArduCopter) multirotor:
+only ``--connect`` changes; the autopilot is detected from its HEARTBEAT.
 All durations are vehicle time (from the autopilot's timestamps) unless marked "wall".
 
 Exit status: 0 flight completed (landed and disarmed), 1 flight failed or aborted (no vehicle,
@@ -133,6 +134,13 @@ def common_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="vehicle seconds from LAND to disarmed before giving up (default 60)",
     )
+    g.add_argument(
+        "--allow-param-write",
+        action="store_true",
+        help="ArduPilot: if GUID_OPTIONS bit 3 is clear (SET_ATTITUDE_TARGET thrust = climb "
+        "rate), set it with PARAM_SET and fly once the echo confirms it; without this flag fly "
+        "refuses such a vehicle. Never touches ARMING_CHECK",
+    )
     g.add_argument("-v", "--verbose", action="store_true", help="log every command ACK")
     d = SafetyLimits()
     g = p.add_argument_group("safety limits (enforced by the link layer)")
@@ -233,6 +241,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
         log_path=args.log,
         verbose=args.verbose,
+        allow_param_write=args.allow_param_write,
     )
     try:
         return run_session(cfg, policy)

@@ -53,10 +53,26 @@ class AutopilotFlavor(ABC):
     """What the link layer needs to know about one autopilot family.
 
     Stateless apart from :meth:`on_message`, which lets a flavour watch traffic (e.g. parameter
-    values) for its own pre-flight checks.
+    values) for its own pre-flight checks, and :meth:`outgoing`, which lets it send its own
+    requests (e.g. PARAM_REQUEST_READ) once per step, on vehicle time.
     """
 
     name: str = "?"
+    #: Select the attitude-control mode before arming (ArduPilot GUIDED_NOGPS), instead of
+    #: arming first and switching once setpoints flow (PX4 OFFBOARD needs the stream first).
+    mode_before_arm: bool = False
+    #: The autopilot streams telemetry without being asked (PX4); ArduCopter sends nothing but
+    #: HEARTBEAT until each message is requested.
+    streams_by_default: bool = True
+    #: What the autopilot does when our setpoints stop (printed on link loss / at start).
+    failsafe_note: str = "the autopilot's failsafe takes over"
+    #: The user allowed ``fly`` to change autopilot parameters (``--allow-param-write``).
+    allow_param_write: bool = False
+
+    def bind(self, target_system: int, target_component: int) -> None:
+        """The autopilot's ids, once its first HEARTBEAT arrived."""
+        self.target_system = target_system
+        self.target_component = target_component
 
     def stream_requests(self, control_rate_hz: float) -> list[CommandSpec]:
         """SET_MESSAGE_INTERVAL (511) for every stream the session needs."""
@@ -109,9 +125,29 @@ class AutopilotFlavor(ABC):
         """A reason not to fly yet with this autopilot (None = fine). Checked before arming."""
         return None
 
+    def refusal(self) -> str | None:
+        """A reason never to fly with this autopilot as configured (exit 1 at once), or None."""
+        return None
+
     def thrust_is_raw(self) -> bool:
         """SET_ATTITUDE_TARGET.thrust is raw collective 0..1 (not a climb-rate demand)."""
         return True
+
+    def outgoing(self, t_s: float) -> list[tuple[str, tuple]]:
+        """Extra messages to send this step as ``(pymavlink *_send method name, args)``."""
+        return []
+
+    def pop_notes(self) -> list[str]:
+        """Log lines the flavour wants printed (e.g. parameter values it read)."""
+        return []
+
+    def arm_retryable(self, result: int | None) -> bool:
+        """An arm refusal with this MAV_RESULT is worth retrying (pre-arm checks may pass)."""
+        return result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+
+    def is_prearm_text(self, text: str) -> bool:
+        """A STATUSTEXT that explains why the vehicle is not ready to arm."""
+        return text.startswith(("Preflight Fail", "Arming denied"))
 
 
 # PX4: custom_mode = main_mode << 16 | sub_mode << 24
@@ -148,6 +184,7 @@ class Px4Flavor(AutopilotFlavor):
     """PX4: OFFBOARD via DO_SET_MODE (1, 6), landing via NAV_LAND or AUTO.LAND."""
 
     name = "PX4"
+    failsafe_note = "PX4's offboard-loss failsafe (COM_OBL_RC_ACT after COM_OF_LOSS_T) takes over"
 
     def attitude_mode_command(self) -> CommandSpec:
         return CommandSpec(
@@ -183,9 +220,199 @@ class Px4Flavor(AutopilotFlavor):
         return main == PX4_MAIN_AUTO and sub == PX4_SUB_LAND
 
 
-#: HEARTBEAT.autopilot -> flavour class. ArduPilot (3) is added by its own issue.
+# ArduCopter: custom_mode is the mode number (pymavlink mode_mapping_acm, as MAVProxy shows it)
+ARDUCOPTER_MODES = {
+    0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
+    7: "CIRCLE", 9: "LAND", 11: "DRIFT", 13: "SPORT", 14: "FLIP", 15: "AUTOTUNE", 16: "POSHOLD",
+    17: "BRAKE", 18: "THROW", 19: "AVOID_ADSB", 20: "GUIDED_NOGPS", 21: "SMART_RTL",
+    22: "FLOWHOLD", 23: "FOLLOW", 24: "ZIGZAG", 25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL",
+    28: "TURTLE",
+}  # fmt: skip
+AC_GUIDED_NOGPS = 20
+AC_LAND = 9
+#: GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET.thrust is thrust; clear = climb-rate demand.
+GUID_OPTIONS_THRUST_AS_THRUST = 1 << 3
+PARAM_RETRY_S = 1.0  # vehicle seconds between PARAM_REQUEST_READ / PARAM_SET attempts
+PARAM_ATTEMPTS = 5
+
+
+class ArduPilotFlavor(AutopilotFlavor):
+    """ArduCopter 4.x: GUIDED_NOGPS (20) via DO_SET_MODE before arming, LAND (9) to leave.
+
+    SET_ATTITUDE_TARGET.thrust means raw thrust only with GUID_OPTIONS bit 3 set; otherwise it
+    is a climb-rate demand (0.5 = hold altitude) and raw-thrust commands from our controllers
+    would climb at WPNAV_SPEED_UP as soon as they exceed 0.5. So GUID_OPTIONS is read
+    (PARAM_REQUEST_READ) before arming: bit 3 set -> fly; clear -> refuse, or with
+    ``allow_param_write`` set the bit (PARAM_SET) and fly only once the PARAM_VALUE echo shows
+    it. GUID_TIMEOUT and FS_GCS_ENABLE are read for the log (what happens if we stop).
+    ARMING_CHECK is never touched.
+    """
+
+    name = "ArduPilot"
+    mode_before_arm = True
+    streams_by_default = False
+    failsafe_note = (
+        "ArduCopter levels and holds altitude after GUID_TIMEOUT without attitude targets, "
+        "then its GCS failsafe (FS_GCS_ENABLE) acts if enabled"
+    )
+    #: read before arming; only GUID_OPTIONS is required
+    PARAMS = ("GUID_OPTIONS", "GUID_TIMEOUT", "FS_GCS_ENABLE")
+
+    def __init__(self) -> None:
+        self.values: dict[str, float] = {}
+        self._reads: dict[str, tuple[int, float]] = {}  # name -> (attempts, last sent t)
+        self._writes = (0, -math.inf)
+        self._write_value: int | None = None
+        self._original_options: int | None = None
+        self._notes: list[str] = []
+
+    # -- modes
+    def attitude_mode_command(self) -> CommandSpec:
+        return CommandSpec(
+            mavlink.MAV_CMD_DO_SET_MODE,
+            _params(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AC_GUIDED_NOGPS),
+            "DO_SET_MODE GUIDED_NOGPS",
+        )
+
+    def land_commands(self) -> list[CommandSpec]:
+        return [
+            CommandSpec(
+                mavlink.MAV_CMD_DO_SET_MODE,
+                _params(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AC_LAND),
+                "DO_SET_MODE LAND",
+            ),
+            CommandSpec(mavlink.MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, NAN, NAN, NAN, NAN), "NAV_LAND"),
+        ]
+
+    def mode_name(self, custom_mode: int) -> str:
+        return ARDUCOPTER_MODES.get(custom_mode, f"MODE{custom_mode}")
+
+    def is_attitude_mode(self, custom_mode: int) -> bool:
+        return custom_mode == AC_GUIDED_NOGPS
+
+    def is_landing_mode(self, custom_mode: int) -> bool:
+        return custom_mode == AC_LAND
+
+    def arm_retryable(self, result: int | None) -> bool:
+        # ArduPilot answers FAILED while pre-arm checks fail (and says why in "PreArm: ...")
+        return result in (mavlink.MAV_RESULT_TEMPORARILY_REJECTED, mavlink.MAV_RESULT_FAILED)
+
+    def is_prearm_text(self, text: str) -> bool:
+        return text.startswith(("PreArm:", "Arm:"))
+
+    # -- parameters
+    def _options(self) -> int | None:
+        v = self.values.get("GUID_OPTIONS")
+        return None if v is None else round(v)
+
+    def on_message(self, msg) -> None:
+        if msg.get_type() != "PARAM_VALUE":
+            return
+        name = msg.param_id
+        if isinstance(name, bytes):
+            name = name.decode("ascii", "replace")
+        name = name.split("\x00", 1)[0]
+        if name not in self.PARAMS or not math.isfinite(msg.param_value):
+            return
+        first = name not in self.values
+        self.values[name] = float(msg.param_value)  # ArduPilot: C cast, not bytewise
+        if name == "GUID_OPTIONS":
+            opts = self._options()
+            if first:
+                self._original_options = opts
+                self._notes.append(
+                    f"GUID_OPTIONS = {opts}: SET_ATTITUDE_TARGET thrust is "
+                    + ("raw thrust" if opts & GUID_OPTIONS_THRUST_AS_THRUST else
+                       "a climb-rate demand (bit 3 clear)")
+                )  # fmt: skip
+            elif self._write_value is not None and opts == self._write_value:
+                self._notes.append(
+                    f"GUID_OPTIONS set to {opts} (was {self._original_options}; PARAM_SET "
+                    "echoed): thrust is raw thrust"
+                )
+        elif first and name == "GUID_TIMEOUT":
+            self._notes.append(f"GUID_TIMEOUT = {msg.param_value:g} s (no attitude target for "
+                               "that long: level, climb 0)")  # fmt: skip
+        elif first and name == "FS_GCS_ENABLE":
+            v = round(msg.param_value)
+            self._notes.append(f"FS_GCS_ENABLE = {v}" + (" (GCS failsafe off)" if v == 0 else ""))
+
+    def outgoing(self, t_s: float) -> list[tuple[str, tuple]]:
+        out = []
+        ts, tc = self.target_system, self.target_component
+        for name in self.PARAMS:
+            if name in self.values:
+                continue
+            n, last = self._reads.get(name, (0, -math.inf))
+            if n < PARAM_ATTEMPTS and t_s - last >= PARAM_RETRY_S:
+                self._reads[name] = (n + 1, t_s)
+                out.append(("param_request_read_send", (ts, tc, name.encode(), -1)))
+        opts = self._options()
+        if opts is not None and not opts & GUID_OPTIONS_THRUST_AS_THRUST and self.allow_param_write:
+            n, last = self._writes
+            if n < PARAM_ATTEMPTS and t_s - last >= PARAM_RETRY_S:
+                self._write_value = opts | GUID_OPTIONS_THRUST_AS_THRUST
+                if n == 0:
+                    self._notes.append(
+                        f"--allow-param-write: PARAM_SET GUID_OPTIONS {self._write_value} "
+                        f"(was {opts}, sets bit 3: thrust as raw thrust)"
+                    )
+                self._writes = (n + 1, t_s)
+                out.append((
+                    "param_set_send",
+                    (ts, tc, b"GUID_OPTIONS", float(self._write_value),
+                     mavlink.MAV_PARAM_TYPE_INT32),
+                ))  # fmt: skip
+        return out
+
+    def pop_notes(self) -> list[str]:
+        out, self._notes = self._notes, []
+        return out
+
+    def thrust_is_raw(self) -> bool:
+        opts = self._options()
+        return opts is not None and bool(opts & GUID_OPTIONS_THRUST_AS_THRUST)
+
+    def preflight_problem(self) -> str | None:
+        if self._options() is None:
+            return "waiting for GUID_OPTIONS (PARAM_REQUEST_READ)"
+        if not self.thrust_is_raw():
+            return "waiting for the GUID_OPTIONS write to be echoed"
+        return None
+
+    def refusal(self) -> str | None:
+        opts = self._options()
+        if opts is None:
+            n, _ = self._reads.get("GUID_OPTIONS", (0, 0.0))
+            if n >= PARAM_ATTEMPTS:
+                return (
+                    f"no PARAM_VALUE for GUID_OPTIONS after {n} requests: cannot tell whether "
+                    "SET_ATTITUDE_TARGET thrust is raw thrust or a climb rate; refusing to fly"
+                )
+            return None
+        if opts & GUID_OPTIONS_THRUST_AS_THRUST:
+            return None
+        if not self.allow_param_write:
+            return (
+                f"ArduPilot GUID_OPTIONS = {opts}: bit 3 (8) is clear, so SET_ATTITUDE_TARGET "
+                "thrust is a climb-rate demand, but our controllers output raw thrust 0..1. "
+                f"Refusing to fly. Set GUID_OPTIONS = {opts | GUID_OPTIONS_THRUST_AS_THRUST} "
+                "on the autopilot (e.g. MAVProxy: param set GUID_OPTIONS "
+                f"{opts | GUID_OPTIONS_THRUST_AS_THRUST}), or run fly with --allow-param-write"
+            )
+        n, _last = self._writes
+        if n >= PARAM_ATTEMPTS:
+            return (
+                f"GUID_OPTIONS is still {opts} after {n} PARAM_SET attempts to "
+                f"{self._write_value}: the autopilot did not accept the write; refusing to fly"
+            )
+        return None
+
+
+#: HEARTBEAT.autopilot -> flavour class.
 FLAVORS: dict[int, type[AutopilotFlavor]] = {
     mavlink.MAV_AUTOPILOT_PX4: Px4Flavor,
+    mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: ArduPilotFlavor,
 }
 
 

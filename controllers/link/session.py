@@ -90,6 +90,7 @@ class SessionConfig:
     source_component: int = DEFAULT_SOURCE_COMPONENT
     signing_key: bytes | None = None
     limits: SafetyLimits = field(default_factory=SafetyLimits)
+    allow_param_write: bool = False  # may set autopilot parameters (ArduPilot GUID_OPTIONS bit 3)
     log_path: str | None = None
     verbose: bool = False
 
@@ -145,6 +146,7 @@ class Session:
         self._arm_cmd: PendingCommand | None = None
         self._stream_cmds: list[PendingCommand] = []
         self._gate_problem: str | None = None
+        self._prearm_text: str | None = None  # last "PreArm: ..." style STATUSTEXT
         self._last_cmd = AttitudeThrust(0.0, 0.0, 0.0, 0.0)
         self._yaw_hold = 0.0
         self._signals: dict[str, float] = {}
@@ -221,7 +223,10 @@ class Session:
         except LinkLostError as exc:
             self.exit_code = EXIT_FAILED
             self.reason = str(exc)
-            self.say(f"LINK LOST: {exc} -> LAND sent blindly; the autopilot's failsafe takes over")
+            note = (
+                self.flavor.failsafe_note if self.flavor else "the autopilot's failsafe takes over"
+            )
+            self.say(f"LINK LOST: {exc} -> LAND sent blindly; {note}")
             self._blind_land()
         if self.log is not None:
             self.log.flush()
@@ -278,7 +283,9 @@ class Session:
                 raise _NoVehicleError(
                     f"no autopilot HEARTBEAT on {self.link} within "
                     f"{cfg.heartbeat_timeout_wall_s:g} s (is the vehicle running and sending to "
-                    "this address? PX4 SITL and `sitl vehicle` send to udp 14540)"
+                    "this address? PX4 SITL and `sitl vehicle` send to udp 14540; ArduCopter "
+                    "SITL and `sitl vehicle --flavor ardupilot` listen on tcp 5760: connect "
+                    "tcpout://127.0.0.1:5760)"
                 )
             if now >= next_hb:  # lets a udpin vehicle learn our address (udpout links)
                 self._send_own_heartbeat()
@@ -294,6 +301,8 @@ class Session:
         self.target_system = msg.get_srcSystem()
         self.target_component = msg.get_srcComponent()
         self.flavor = flavor_for(msg.autopilot)
+        self.flavor.bind(self.target_system, self.target_component)
+        self.flavor.allow_param_write = self.cfg.allow_param_write
         self.cmds = CommandManager(self.target_system, self.target_component)
         self._on_heartbeat(msg)
         self.last_hb_wall = time.monotonic()
@@ -310,7 +319,8 @@ class Session:
         cfg = self.cfg
         start = time.monotonic()
         deadline = start + cfg.first_sample_timeout_wall_s
-        next_request = start + 1.0
+        # an autopilot that streams nothing unasked (ArduPilot) is asked at once
+        next_request = start + (1.0 if self.flavor.streams_by_default else 0.0)
         while True:
             now = time.monotonic()
             if self._stop_request:
@@ -388,6 +398,8 @@ class Session:
             self.have_ext_state = True
         elif mtype == "STATUSTEXT":
             self.say(f"vehicle says: {msg.text}")
+            if self.flavor is not None and self.flavor.is_prearm_text(msg.text):
+                self._prearm_text = msg.text
         self.builder.on_message(msg)
         if self.flavor is not None:
             self.flavor.on_message(msg)
@@ -441,7 +453,11 @@ class Session:
             Phase.STARTING, Phase.ARMING, Phase.OFFBOARD, Phase.FLYING,
         ):  # fmt: skip
             self._abort(self._stop_request)
+        for note in self.flavor.pop_notes():
+            self.event(note)
         cmd = self._phase_logic(est)
+        for method, args in self.flavor.outgoing(t):
+            getattr(self.conn.mav, method)(*args)
         if t - self.last_own_hb_s >= 1.0:
             self._send_own_heartbeat()
             self.last_own_hb_s = t
@@ -522,9 +538,16 @@ class Session:
                 )
                 self.event(self.reason)
                 return self._idle()
+            refusal = self.flavor.refusal()
+            if refusal is not None:
+                self._finish(refusal, failed=True)
+                self.event(f"FAILED: {refusal}")
+                return self._idle()
             streams_done = all(pc.state.done for pc in self._stream_cmds)
             if streams_done and self.have_ext_state and self.sys_status is not None:
                 problem = self._arming_gate(est)
+                if problem is None and self.flavor.mode_before_arm:
+                    problem = self._mode_before_arm()
                 if problem is None:
                     for pc in self._stream_cmds:
                         if pc.state is not CommandState.ACCEPTED:
@@ -548,19 +571,22 @@ class Session:
             return self._idle()
         if ph is Phase.ARMING:
             pc = self._arm_cmd
-            if pc.state is CommandState.ACCEPTED or self.armed:
+            if self.flavor.mode_before_arm and self.armed:  # mode already set: fly once armed
+                self._enter(Phase.OFFBOARD)
+            elif self.flavor.mode_before_arm and pc.state is CommandState.ACCEPTED:
+                pass  # wait for the HEARTBEAT to show the vehicle armed
+            elif pc.state is CommandState.ACCEPTED or self.armed:
                 if self.setpoints_sent >= cfg.setpoints_before_offboard:
                     self._mode_cmd = self.cmds.submit(self.flavor.attitude_mode_command())
                     self._enter(Phase.OFFBOARD)
             elif pc.state.done:
-                retry = pc.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED or (
-                    pc.state is CommandState.TIMEOUT
-                )
+                retry = self.flavor.arm_retryable(pc.result) or (pc.state is CommandState.TIMEOUT)
                 if retry and t - self.phase_t0 < cfg.preflight_timeout_s:
                     if t - pc.done_s >= 1.0:
                         self._arm_cmd = self.cmds.submit(self.flavor.arm_command())
                 else:
-                    self._finish(f"arming refused ({pc.result_name})", failed=True)
+                    why = f": {self._prearm_text}" if self._prearm_text else ""
+                    self._finish(f"arming refused ({pc.result_name}){why}", failed=True)
                     self.event(self.reason)
             return self._idle()
         if ph is Phase.OFFBOARD:
@@ -591,8 +617,23 @@ class Session:
             return f"not on the ground (EXTENDED_SYS_STATE landed_state {name})"
         ok, why = prearm_ok(self.sys_status)
         if not ok:
-            return why
+            return f"{why}: {self._prearm_text}" if self._prearm_text else why
         return self.flavor.preflight_problem()
+
+    def _mode_before_arm(self) -> str | None:
+        """ArduPilot: put the vehicle in its attitude-control mode before arming."""
+        pc = self._mode_cmd
+        if pc is None or pc.state in (CommandState.FAILED, CommandState.TIMEOUT):
+            if pc is not None:
+                self.event(f"{pc.spec.name} {pc.result_name}: retrying")
+            self._mode_cmd = self.cmds.submit(self.flavor.attitude_mode_command())
+            self._hb_after_mode_ack = False
+            return "setting the attitude-control mode"
+        if pc.state is not CommandState.ACCEPTED or not self._hb_after_mode_ack:
+            return "waiting for the attitude-control mode"
+        if not self.flavor.is_attitude_mode(self.custom_mode):
+            return f"vehicle reports mode {self.mode}, not the attitude-control mode"
+        return None
 
     def _fly(self, est: Estimate) -> AttitudeThrust:
         t = est.time_s
