@@ -93,6 +93,9 @@ class SessionConfig:
     allow_param_write: bool = False  # may set autopilot parameters (ArduPilot GUID_OPTIONS bit 3)
     log_path: str | None = None
     verbose: bool = False
+    # replaces fields of each estimate before the policy sees it (``fly --state-source vision``):
+    # an object with ``update(Estimate) -> Estimate``, ``close()`` and optionally ``summary()``
+    state_source: object | None = None
 
 
 class LinkLostError(RuntimeError):
@@ -199,6 +202,10 @@ class Session:
                 self.say(f"policy close failed: {exc}")
             if self.log is not None:
                 self.log.close()
+            if self.cfg.state_source is not None:
+                if hasattr(self.cfg.state_source, "summary"):
+                    self.say(self.cfg.state_source.summary())
+                self.cfg.state_source.close()
             if self.conn is not None:
                 self.conn.close()
 
@@ -378,7 +385,10 @@ class Session:
                     )
                 return False
             self.last_time_boot_ms = tb
-            self._step(self.builder.on_local_position(msg))
+            est = self.builder.on_local_position(msg)
+            if self.cfg.state_source is not None:
+                est = self.cfg.state_source.update(est)
+            self._step(est)
             return True
         if mtype == "HEARTBEAT":
             if (
