@@ -35,7 +35,7 @@ def test_smp_policy_estimates_delay_learns_and_saves(tmp_path) -> None:
         ps, vs, as_ = plant.step(att.thrust_norm)
         p, v, a = float(ps[0]), float(vs[0]), float(as_[0])
         alts.append(p)
-        phases.append(signals["phase"])
+        phases.append(signals["smp_phase"])
     assert policy.delay is not None and policy.delay.lag == 2
     test = np.array(alts)[np.array(phases) == 2.0]
     assert len(test) > 30 * 36

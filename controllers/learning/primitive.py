@@ -127,6 +127,10 @@ def hover_config(
     delay_steps: int = 2,
     thrust_offset: float = 0.5,
     annealed: bool = True,
+    eta: float | None = None,
+    sigma: float | None = None,
+    anneal_steps: float | None = None,
+    input_scales: tuple[float, float, float] | None = None,
     **schedule: object,
 ) -> PrimitiveConfig:
     """The vertical-axis (hover) primitive: inputs (p [m], v [m/s], a [m/s^2], up positive),
@@ -148,14 +152,14 @@ def hover_config(
     return PrimitiveConfig(
         reservoir=ReservoirConfig(n_units=n_units, n_inputs=3, n_outputs=1),
         hebbian=HebbianConfig(
-            eta=2e-4 * 100.0 / n_units,
-            exploration_sigma=0.15,
+            eta=(2e-4 * 100.0 / n_units) if eta is None else eta,
+            exploration_sigma=0.15 if sigma is None else sigma,
             delay_steps=delay_steps,
-            anneal_steps=4000.0 if annealed else None,
+            anneal_steps=(anneal_steps or 4000.0) if annealed else None,
         ),
         schedule=ScheduleConfig(**schedule),  # type: ignore[arg-type]
         output_offset=(thrust_offset,),
         output_min=(0.0,),
         output_max=(1.0,),
-        input_scales=(0.3, 1.0, 5.0),
+        input_scales=(0.3, 1.0, 5.0) if input_scales is None else tuple(input_scales),
     )

@@ -48,11 +48,28 @@ class SmpConfig:
     """T; ``None``: estimate it with a bump at the start (``bump_steps`` of random thrust)."""
     bump_steps: int = 180
     bump_amplitude: float = 0.15
+    bump_base_delta: float = 0.1
+    """The bump excites thrust_offset + bump_base_delta +- bump_amplitude (white, clipped)."""
     washout_steps: int = 300
     learning_s: float = 547.0
     testing_s: float | None = None
     """``None``: keep testing until the flight ends."""
     annealed: bool = True
+    eta: float | None = None
+    """eta_0; ``None``: :func:`hover_config`'s default for N."""
+    sigma: float | None = None
+    """Exploration sigma on thrust; ``None``: :func:`hover_config`'s default."""
+    input_scales: tuple[float, float, float] | None = None
+    """Divisors of (p, v, a); ``None``: :func:`hover_config`'s default."""
+    anneal_steps: float | None = None
+    """Annealing time constant [steps]; ``None``: :func:`hover_config`'s default."""
+    halts: tuple[tuple[float, float], ...] = ()
+    """(t_s, duration_s) windows in which the controller is "halted": the primitive does not
+    step and the last command is held (the paper's test perturbation), then it resumes."""
+    states_path: str | None = None
+    """Write the reservoir states r (learning: every ``states_every`` steps; testing: every
+    step) and the phase per row to this ``.npz`` at ``close()`` (paper Fig. 4)."""
+    states_every: int = 9
     thrust_max: float = 1.0
     load_path: str | None = None
     save_path: str | None = None
@@ -62,8 +79,8 @@ class SmpPolicy:
     """Hover primitive on thrust + PID lateral hold. Deterministic for a given ``seed``."""
 
     signal_names = (
-        "phase", "alt_sp_m", "smp_y", "smp_thrust", "reward", "modulator", "w_out_norm",
-        "delay_steps",
+        "smp_phase", "alt_sp_m", "smp_y", "smp_thrust", "reward", "modulator", "w_out_norm",
+        "delay_steps", "halted",
     )  # fmt: skip
 
     def __init__(self, config: SmpConfig | None = None) -> None:
@@ -76,6 +93,10 @@ class SmpPolicy:
         self._bump_acc: list[float] = []
         self._rng = np.random.default_rng(self.cfg.seed)
         self._prim_rng, self._bump_rng = self._rng.spawn(2)
+        self._last: tuple[AttitudeThrust, dict[str, float]] | None = None
+        self._states: list[np.ndarray] = []
+        self._state_rows: list[tuple[float, float, float, float]] = []
+        self._n_steps = 0
         self._setup()
 
     def _setup(self) -> None:
@@ -85,7 +106,7 @@ class SmpPolicy:
             self.delay_steps = self.primitive.config.hebbian.delay_steps
         elif c.delay_steps is None:
             self._bump = bump_sequence(
-                c.bump_steps, self._bump_rng, base=c.thrust_offset + 0.1,
+                c.bump_steps, self._bump_rng, base=c.thrust_offset + c.bump_base_delta,
                 amplitude=c.bump_amplitude, low=0.0, high=c.thrust_max,
             )  # fmt: skip
             self.delay_steps = 0
@@ -96,8 +117,9 @@ class SmpPolicy:
         c = self.cfg
         cfg = hover_config(
             n_units=c.n_units, delay_steps=delay_steps, thrust_offset=c.thrust_offset,
-            annealed=c.annealed, washout_steps=c.washout_steps, learning_s=c.learning_s,
-            testing_s=c.testing_s,
+            annealed=c.annealed, eta=c.eta, sigma=c.sigma, anneal_steps=c.anneal_steps,
+            input_scales=c.input_scales,
+            washout_steps=c.washout_steps, learning_s=c.learning_s, testing_s=c.testing_s,
         )  # fmt: skip
         cfg = replace(cfg, output_max=(min(1.0, c.thrust_max),))
         self.primitive = SensorimotorPrimitive(cfg, self._prim_rng)
@@ -106,7 +128,14 @@ class SmpPolicy:
     def reset(self, estimate) -> None:
         self.lateral.reset(estimate)
 
+    def halted(self, t_s: float) -> bool:
+        return any(t0 <= t_s < t0 + d for t0, d in self.cfg.halts)
+
     def step(self, est, t_s: float) -> tuple[AttitudeThrust, dict[str, float]]:
+        if self._last is not None and self.halted(t_s):
+            # "halting controller execution ..., propagating the last motor command emitted"
+            cmd, signals = self._last
+            return cmd, {**signals, "halted": 1.0}
         att, _ = self.lateral.step(est, t_s)
         p = float(est.agl_m)
         v = -float(est.vel_ned_mps[2])
@@ -134,15 +163,37 @@ class SmpPolicy:
             mod = float(prim.learner.modulator[0])
             w = float(np.linalg.norm(prim.W_out))
         signals = {
-            "phase": phase, "alt_sp_m": self.cfg.alt_sp_m, "smp_y": y, "smp_thrust": thrust,
+            "smp_phase": phase, "alt_sp_m": self.cfg.alt_sp_m, "smp_y": y, "smp_thrust": thrust,
             "reward": reward, "modulator": mod, "w_out_norm": w,
-            "delay_steps": float(self.delay_steps),
+            "delay_steps": float(self.delay_steps), "halted": 0.0,
         }  # fmt: skip
-        return AttitudeThrust(att.roll_rad, att.pitch_rad, att.yaw_rad, thrust), signals
+        if self.cfg.states_path and self.primitive is not None:
+            k = self._n_steps
+            if phase == _PHASE_CODE[Phase.TESTING] or k % self.cfg.states_every == 0:
+                self._states.append(self.primitive.reservoir.r.astype(np.float32))
+                self._state_rows.append((t_s, phase, p, thrust))
+        self._n_steps += 1
+        cmd = AttitudeThrust(att.roll_rad, att.pitch_rad, att.yaw_rad, thrust)
+        self._last = (cmd, signals)
+        return cmd, signals
 
     def close(self) -> None:
         if self.cfg.save_path and self.primitive is not None:
             self.primitive.save(Path(self.cfg.save_path))
+        if self.cfg.states_path and self._states:
+            self.save_states(self.cfg.states_path)
+
+    def save_states(self, path: str | Path) -> Path:
+        """Reservoir states as ``r`` (rows x N, float32) with ``t_s``, ``phase`` (0 washout,
+        1 learning, 2 testing), ``agl_m``, ``thrust`` per row (``numpy.load`` reads it)."""
+        rows = np.array(self._state_rows, dtype=float).reshape(-1, 4)
+        n = self.primitive.reservoir.config.n_units if self.primitive is not None else 0
+        r = np.array(self._states, dtype=np.float32).reshape(-1, n)
+        path = Path(path)
+        np.savez_compressed(
+            path, r=r, t_s=rows[:, 0], phase=rows[:, 1], agl_m=rows[:, 2], thrust=rows[:, 3]
+        )
+        return path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
