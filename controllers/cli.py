@@ -18,6 +18,7 @@ from .link.session import EXIT_FAILED, EXIT_USAGE, SessionConfig, run_session
 from .link.signing import SigningKeyError, load_signing_key
 from .link.urls import DEFAULT_URL, UrlError, parse_url
 from .policies import registry
+from .vision.options import add_state_source_arguments, build_state_source
 
 
 def _float_in(lo: float | None, hi: float | None, strict_lo: bool = False):
@@ -180,6 +181,7 @@ def common_parser() -> argparse.ArgumentParser:
         help="horizontal distance from the start point above this -> LAND [m] "
         f"(default {d.max_distance_m:g})",
     )
+    add_state_source_arguments(p)
     return p
 
 
@@ -218,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         policy = args._entry.build(args)
+        state_source = build_state_source(args)
     except (ValueError, OSError) as exc:
         print(f"fly {args.policy}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -242,6 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         log_path=args.log,
         verbose=args.verbose,
         allow_param_write=args.allow_param_write,
+        state_source=state_source,
     )
     try:
         return run_session(cfg, policy)
