@@ -138,6 +138,19 @@ def add_vehicle_parser(subparsers) -> None:
         action="store_true",
         help="print 'progress t_s=... rtf=...' to stdout once per sim second",
     )
+    p.add_argument(
+        "--camera-out",
+        metavar="URL",
+        help="simulate the downward camera and stream its frames to udpout://HOST:PORT "
+        "(read by `fly --state-source vision --camera udpin://HOST:PORT`)",
+    )
+    p.add_argument(
+        "--camera-config",
+        type=Path,
+        metavar="FILE",
+        help="camera settings and effects timeline: TOML [camera] or JSON (see "
+        "harness/sensors/camera.py load_camera_file)",
+    )
     p.set_defaults(func=vehicle_command)
 
 
@@ -190,6 +203,12 @@ def vehicle_command(args: argparse.Namespace) -> int:
     except (ValueError, OSError, KeyError) as exc:
         print(f"sitl vehicle: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if args.camera_out is not None or args.camera_config is not None:
+        try:
+            config.plugins = (*config.plugins, _camera_plugin(args))
+        except (ValueError, OSError, TypeError) as exc:
+            print(f"sitl vehicle: error: camera: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     speed = "as fast as possible" if args.speed == 0 else f"{args.speed:g}x wall clock"
     print(
         f"sitl vehicle: {args.aircraft} ({args.flavor}), {args.clock} clock ({speed}), physics "
@@ -210,6 +229,22 @@ def vehicle_command(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return EXIT_OK
+
+
+def _camera_plugin(args: argparse.Namespace):
+    from harness.camera_stream import CameraPlugin
+    from harness.sensors.camera import CameraConfig, load_camera_file
+
+    cfg, schedule = (
+        load_camera_file(args.camera_config) if args.camera_config else (CameraConfig(), [])
+    )
+    plugin = CameraPlugin(cfg, args.camera_out, seed=args.seed, schedule=schedule)
+    print(
+        f"sitl vehicle: camera {cfg.width}x{cfg.height} at {cfg.rate_hz:g} Hz sim time -> "
+        f"{args.camera_out or '(not sent)'}",
+        file=sys.stderr,
+    )
+    return plugin
 
 
 def build_parser() -> argparse.ArgumentParser:
