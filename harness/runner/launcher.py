@@ -278,6 +278,7 @@ def launch(
     veh = ProcessOutcome(
         "vehicle", vehicle_argv(scenario, port, paths, seed, python, vehicle_prefix)
     )
+    add_camera_stream(scenario, ctl.argv, veh.argv, avoid_port=port)
     result = LaunchResult(ctl, veh, port)
     wall_start = time.perf_counter()
 
@@ -447,6 +448,31 @@ def launch(
         veh_log.close()
         result.wall_time_s = time.perf_counter() - wall_start
     return result
+
+
+def add_camera_stream(
+    scenario: Scenario, ctl_argv: list[str], veh_argv: list[str], avoid_port: int
+) -> int | None:
+    """Vision scenarios (``--state-source vision`` in the controller command, no ``--camera``):
+    a free port for the simulated camera's stream, ``--camera udpin://`` for the controller,
+    ``--camera-out udpout://`` for the vehicle, and ``NAME.camera.toml`` beside the scenario
+    file as ``--camera-config`` if it exists. Returns the camera port."""
+    cmd = list(scenario.controller.command)
+    vision = "--state-source=vision" in cmd or any(
+        cmd[i] == "--state-source" and cmd[i + 1] == "vision" for i in range(len(cmd) - 1)
+    )
+    if not vision or any(a == "--camera" or a.startswith("--camera=") for a in cmd):
+        return None
+    cam_port = free_udp_port()
+    while cam_port == avoid_port:
+        cam_port = free_udp_port()
+    ctl_argv += ["--camera", f"udpin://127.0.0.1:{cam_port}"]
+    veh_argv += ["--camera-out", f"udpout://127.0.0.1:{cam_port}"]
+    if scenario.path is not None:
+        side = Path(scenario.path).with_suffix(".camera.toml")
+        if side.is_file():
+            veh_argv += ["--camera-config", str(side)]
+    return cam_port
 
 
 def _describe_exit(code: int | None) -> str:
