@@ -45,6 +45,7 @@ from .commands import CommandManager, CommandState, PendingCommand
 from .connection import (
     DEFAULT_SOURCE_COMPONENT,
     DEFAULT_SOURCE_SYSTEM,
+    DatagramParser,
     LinkOpenError,
     mavlink,
     open_connection,
@@ -114,6 +115,7 @@ class Session:
         self.builder = EstimateBuilder()
         self.phase = Phase.CONNECTING
         self.conn = None
+        self._parse = None  # set with the connection: DatagramParser.parse or parse_buffer
         self.flavor: AutopilotFlavor | None = None
         self.cmds: CommandManager | None = None
         self.target_system = 0
@@ -217,6 +219,9 @@ class Session:
         )
         if cfg.signing_key is not None:
             self.say("MAVLink 2 signing: outgoing messages signed")
+        # UDP: whole datagrams, decoded without pymavlink's byte-wise state machine
+        udp = self.link.scheme in ("udpin", "udpout")
+        self._parse = DatagramParser(self.conn.mav).parse if udp else self.conn.mav.parse_buffer
         columns = (
             ["t_s", "time_boot_ms", "phase", "armed", "mode", *Estimate.FIELDS,
              "cmd_roll_rad", "cmd_pitch_rad", "cmd_yaw_rad", "cmd_thrust_norm",
@@ -255,11 +260,12 @@ class Session:
             ready = [True]
         if not ready:
             return
+        parse = self._parse or conn.mav.parse_buffer
         while True:
             data = conn.recv()
             if not data:
                 return
-            msgs = conn.mav.parse_buffer(data)
+            msgs = parse(data)
             if msgs:
                 yield from msgs
 
@@ -407,9 +413,12 @@ class Session:
         elif mtype == "EXTENDED_SYS_STATE":
             self.have_ext_state = True
         elif mtype == "STATUSTEXT":
-            self.say(f"vehicle says: {msg.text}")
-            if self.flavor is not None and self.flavor.is_prearm_text(msg.text):
-                self._prearm_text = msg.text
+            text = msg.text
+            if isinstance(text, bytes):  # pymavlink leaves undecodable text as bytes
+                text = text.split(b"\0", 1)[0].decode("utf-8", "replace")
+            self.say(f"vehicle says: {text}")
+            if self.flavor is not None and self.flavor.is_prearm_text(text):
+                self._prearm_text = text
         self.builder.on_message(msg)
         if self.flavor is not None:
             self.flavor.on_message(msg)
