@@ -68,7 +68,8 @@ def r_from_quat(q) -> np.ndarray:
 @dataclass(frozen=True)
 class VisionConfig:
     attitude: str = "fused"  # fused | mavlink | pnp
-    max_reproj_px: float = 3.0  # reject a PnP solution above this RMS
+    max_reproj_px: float = 3.0  # reject a PnP solution above this RMS [px] ...
+    max_reproj_rel: float = 0.04  # ... or this fraction of the mean marker side (close range)
     flow: bool = False
     flow_max_corners: int = 80
     adaptive_win_px: int = 7
@@ -166,7 +167,8 @@ class MarkerPoseEstimator:
             rvec, tvec = cv2.solvePnPRefineLM(obj, img, cam.k, cam.dist, rvec, tvec)
         proj, _ = cv2.projectPoints(obj, rvec, tvec, cam.k, cam.dist)
         fix.reproj_px = float(np.sqrt(np.mean((proj.reshape(-1, 2) - img) ** 2)))
-        if fix.reproj_px > self.config.max_reproj_px:
+        side_px = float(np.mean(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)))
+        if fix.reproj_px > max(self.config.max_reproj_px, self.config.max_reproj_rel * side_px):
             fix.reason = f"reprojection {fix.reproj_px:.1f} px"
             fix.solve_s = time.perf_counter() - t1
             return fix
