@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from harness.runner.cli import add_run_parser
+from harness.study import add_sweep_parser
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -254,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     add_vehicle_parser(sub)
     add_run_parser(sub)
+    add_sweep_parser(sub)
     return parser
 
 
