@@ -1,0 +1,214 @@
+"""``sitl sweep SCENARIO --runs N``: the paper's many-runs study, seeds in parallel.
+
+Each run is ``sitl run SCENARIO --seed S --out OUT/seed-NNNN`` (the same launcher, the same
+judgement), S = seed0 .. seed0 + N - 1. Local worker processes by default
+(``concurrent.futures``); with ``--scheduler tcp://host:8786`` the runs go to a Dask distributed
+cluster (``pip install 'smp-sitl[cluster]'``; every worker needs smp-sitl installed and the
+scenario file at the same path, and ``--out`` on a shared file system). Writes
+``OUT/sweep.json`` (per run and aggregate) and the paper-style figures ``OUT/fig*.png``.
+
+Exit status: 0 the sweep ran (whatever the success rate; read sweep.json), 2 usage error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from harness.study.aggregate import RunResult, aggregate, format_report
+from harness.study.runner import run_seed
+
+EXIT_OK, EXIT_USAGE = 0, 2
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    p.add_argument("scenario", type=Path, metavar="SCENARIO", help="scenario TOML file")
+    p.add_argument("--runs", type=_positive_int, default=100, help="number of seeds (100)")
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        metavar="K",
+        help="parallel runs (default: CPU count; each run is two processes)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="Dask distributed scheduler, e.g. tcp://host:8786 (needs the 'cluster' extra)",
+    )
+    p.add_argument(
+        "--out", type=Path, metavar="DIR", help="default runs/sweep-<name>-<timestamp>/"
+    )
+    p.add_argument("--seed0", type=_nonneg_int, default=0, metavar="N", help="first seed (0)")
+    p.add_argument("--timeout", type=float, default=None, metavar="WALL_S", help="per run")
+    p.add_argument("--no-figures", action="store_true", help="skip the fig*.png")
+    p.add_argument("--run-plots", action="store_true", help="also each run's plots/*.png")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=sweep_command)
+    return p
+
+
+def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add ``sweep`` to the ``sitl`` sub-commands (``args.func`` is :func:`sweep_command`)."""
+    p = subparsers.add_parser(
+        "sweep",
+        help="run a scenario over many seeds in parallel; success rate, RMSE, paper figures",
+        description=__doc__.split("\n\n")[1],
+    )
+    return configure_parser(p)
+
+
+def _progress(total: int, quiet: bool):
+    if quiet:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None
+    return tqdm(total=total, unit="run", desc="sitl sweep", file=sys.stderr)
+
+
+def _dask_client(address: str):
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise SystemExit(
+            "sitl sweep: error: --scheduler needs dask.distributed: "
+            "pip install 'smp-sitl[cluster]' (or 'dask[distributed]')"
+        ) from None
+    return Client(address)
+
+
+def run_sweep(
+    scenario: Path,
+    seeds: list[int],
+    out: Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    timeout_s: float | None = None,
+    run_plots: bool = False,
+    progress: bool = True,
+) -> tuple[list[dict], float]:
+    """Run every seed; returns (per-run results sorted by seed, wall time)."""
+    t0 = time.perf_counter()
+    results: list[dict] = []
+    bar = _progress(len(seeds), not progress)
+    ok = 0
+
+    def done(res: dict) -> None:
+        nonlocal ok
+        results.append(res)
+        ok += bool(res["passed"])
+        if bar is not None:
+            bar.set_postfix_str(f"passed {ok}/{len(results)}")
+            bar.update(1)
+
+    args = [(str(scenario.resolve()), s, str(out.resolve()), timeout_s, run_plots) for s in seeds]
+    if scheduler:
+        client = _dask_client(scheduler)
+        try:
+            from dask.distributed import as_completed as dask_completed
+
+            futures = [client.submit(run_seed, *a, pure=False) for a in args]
+            for fut in dask_completed(futures):
+                done(fut.result())
+        finally:
+            client.close()
+    else:
+        n = workers or os.cpu_count() or 1
+        with ProcessPoolExecutor(max_workers=min(n, len(seeds))) as ex:
+            futures = [ex.submit(run_seed, *a) for a in args]
+            for fut in as_completed(futures):
+                done(fut.result())
+    if bar is not None:
+        bar.close()
+    return sorted(results, key=lambda r: r["seed"]), time.perf_counter() - t0
+
+
+def sweep_command(args: argparse.Namespace) -> int:
+    from harness.scenario.errors import ScenarioError
+    from harness.scenario.schema import load_scenario
+
+    try:
+        sc = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(f"sitl sweep: error: {exc.one_line()}", file=sys.stderr)
+        return EXIT_USAGE
+    out = args.out
+    if out is None:
+        out = Path("runs") / f"sweep-{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    out.mkdir(parents=True, exist_ok=True)
+    seeds = list(range(args.seed0, args.seed0 + args.runs))
+    results, wall = run_sweep(
+        args.scenario, seeds, out, workers=args.workers, scheduler=args.scheduler,
+        timeout_s=args.timeout, run_plots=args.run_plots, progress=not args.no_progress,
+    )  # fmt: skip
+    agg = aggregate([RunResult(**_fields(r)) for r in results], wall_time_s=wall)
+    setpoint = float(sc.setpoints.alt_m[0])
+    figures: list[str] = []
+    if not args.no_figures:
+        try:
+            from harness.study.figures import write_figures
+
+            figures = [p.name for p in write_figures(results, out, setpoint)]
+        except Exception as exc:  # figures are a convenience
+            print(f"sitl sweep: warning: figures not written: {exc}", file=sys.stderr)
+    doc: dict[str, Any] = {
+        "scenario": {"name": sc.name, "path": str(args.scenario), "duration_s": sc.duration_s},
+        "seeds": [seeds[0], seeds[-1]],
+        "workers": args.workers or (None if args.scheduler else os.cpu_count()),
+        "scheduler": args.scheduler,
+        "aggregate": agg,
+        "runs": results,
+        "figures": figures,
+    }
+    (out / "sweep.json").write_text(json.dumps(doc, indent=1) + "\n")
+    print(f"sitl sweep: {sc.name}, {len(results)} runs in {out}", file=sys.stderr)
+    print(format_report(agg), file=sys.stderr)
+    return EXIT_OK
+
+
+def _fields(d: dict) -> dict:
+    keys = RunResult.__dataclass_fields__
+    out = {k: v for k, v in d.items() if k in keys}
+    if out.get("test_window_s") is not None:
+        out["test_window_s"] = tuple(out["test_window_s"])
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = configure_parser(argparse.ArgumentParser(prog="sitl sweep"))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

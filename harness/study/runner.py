@@ -1,0 +1,92 @@
+"""Run one seed of a scenario through ``sitl run``'s own code path and return its result.
+
+Each run is a ``harness.runner.cli.run_command`` call (the launcher starts controller + vehicle
+on a free port, records, judges) in its own output directory ``OUT/seed-NNNN``; its report goes
+to ``OUT/seed-NNNN/run.log``. The function is top level and takes plain arguments, so it runs the
+same in a ``concurrent.futures`` process pool and on a Dask worker.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from harness.study.aggregate import RunResult, result_from_summary
+
+
+def run_dir(out: Path, seed: int) -> Path:
+    return Path(out) / f"seed-{seed:04d}"
+
+
+def read_truth(path: Path, columns: tuple[str, ...] = ("time_s", "agl_m", "on_ground", "alt_m")):
+    """Selected numeric columns of a truth.csv as float arrays (missing file: ``None``)."""
+    if not path.exists():
+        return None
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None:
+            return None
+        idx = {c: header.index(c) for c in columns if c in header}
+        rows = [[row[i] for i in idx.values()] for row in reader if len(row) == len(header)]
+    data = np.array(rows, dtype=float).reshape(-1, len(idx)) if rows else np.zeros((0, len(idx)))
+    return {c: data[:, k] for k, c in enumerate(idx)}
+
+
+def _setpoint(summary: dict, scenario_path: Path) -> float | None:
+    try:
+        from harness.scenario.schema import load_scenario
+
+        sc = load_scenario(scenario_path)
+        return float(sc.setpoints.alt_m[0])
+    except Exception:
+        return None
+
+
+def run_seed(
+    scenario: str,
+    seed: int,
+    out: str,
+    timeout_s: float | None = None,
+    plots: bool = False,
+) -> dict:
+    """Run ``scenario`` with ``seed`` into ``out/seed-NNNN``; returns ``RunResult.to_json()``."""
+    from harness.runner.cli import run_command
+
+    d = run_dir(Path(out), seed)
+    d.mkdir(parents=True, exist_ok=True)
+    args = argparse.Namespace(
+        scenario=Path(scenario), out=d, seed=seed, no_plots=not plots, timeout=timeout_s,
+        no_progress=True,
+    )  # fmt: skip
+    t0 = time.perf_counter()
+    with (
+        (d / "run.log").open("w") as log,
+        contextlib.redirect_stderr(log),
+        contextlib.redirect_stdout(log),
+    ):
+        try:
+            code = run_command(args)
+        except Exception as exc:  # a broken run must not take the sweep down
+            print(f"sitl sweep: run failed: {exc!r}")
+            code = -1
+    wall = time.perf_counter() - t0
+    summary_path = d / "summary.json"
+    if not summary_path.exists():
+        return RunResult(
+            seed=seed, passed=False, failure_mode="process", wall_time_s=wall, out_dir=str(d),
+            detail=f"no summary.json (exit {code}; see {d / 'run.log'})",
+        ).to_json()  # fmt: skip
+    summary = json.loads(summary_path.read_text())
+    truth = read_truth(d / "truth.csv")
+    res = result_from_summary(
+        summary, seed, str(d), truth=truth, setpoint_m=_setpoint(summary, Path(scenario))
+    )
+    res.wall_time_s = wall
+    return res.to_json()
