@@ -1,0 +1,208 @@
+"""``fly pid`` (subprocess) against ``sitl vehicle --flavor px4`` and ``--flavor ardupilot``.
+
+PX4: the controller binds udpin first, the vehicle sends to it (PX4 SITL's offboard link).
+ArduPilot: the vehicle is a TCP server like ArduCopter SITL's 5760 (a free port here, with
+``--no-default-link``) and ``fly --connect tcpout://...`` is its client. Hover quality comes from
+the vehicle's ground truth CSV.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PY = sys.executable
+
+
+def free_port(kind=socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_listening(port: int, proc: subprocess.Popen, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, "vehicle exited"
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return
+        except OSError:
+            time.sleep(0.1)
+    raise AssertionError(f"nothing listens on tcp {port}")
+
+
+class Flight:
+    def __init__(self, tmp: Path, flavor: str, clock: str, fly_args=(), vehicle_args=()):
+        self.log = tmp / "fly.csv"
+        self.truth = tmp / "truth.csv"
+        self.fly_out = open(tmp / "fly.out", "w+")  # noqa: SIM115
+        self.veh_out = open(tmp / "vehicle.out", "w+")  # noqa: SIM115
+        vehicle_cmd = [PY, "-m", "harness.cli", "vehicle", "--flavor", flavor, "--clock", clock,
+                       "--noise-free", "--truth-csv", str(self.truth), *vehicle_args]  # fmt: skip
+        fly_cmd = [PY, "-m", "controllers.cli", "pid", "--setpoint-alt", "2.0",
+                   "--log", str(self.log), *fly_args]  # fmt: skip
+        if flavor == "px4":
+            port = free_port(socket.SOCK_DGRAM)
+            self.fly = self._start(
+                [*fly_cmd, "--connect", f"udpin://127.0.0.1:{port}"], self.fly_out
+            )
+            time.sleep(0.5)
+            self.vehicle = self._start(
+                [*vehicle_cmd, "--mavlink", f"udpout://127.0.0.1:{port}"], self.veh_out
+            )
+        else:
+            port = free_port()
+            self.vehicle = self._start(
+                [*vehicle_cmd, "--no-default-link", "--mavlink", f"tcpin://127.0.0.1:{port}"],
+                self.veh_out,
+            )
+            wait_listening(port, self.vehicle)
+            self.fly = self._start(
+                [*fly_cmd, "--connect", f"tcpout://127.0.0.1:{port}"], self.fly_out
+            )
+
+    @staticmethod
+    def _start(cmd, out) -> subprocess.Popen:
+        return subprocess.Popen(cmd, cwd=REPO, stdout=out, stderr=subprocess.STDOUT)
+
+    def wait_fly(self, timeout: float) -> int:
+        try:
+            return self.fly.wait(timeout=timeout)
+        finally:
+            self.stop_vehicle()
+
+    def stop_vehicle(self) -> None:
+        if self.vehicle.poll() is None:
+            self.vehicle.send_signal(signal.SIGINT)
+            try:
+                self.vehicle.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.vehicle.kill()
+                self.vehicle.wait()
+
+    def close(self) -> None:
+        for p in (self.fly, self.vehicle):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        self.fly_out.close()
+        self.veh_out.close()
+
+    @property
+    def output(self) -> str:
+        self.fly_out.flush()
+        self.fly_out.seek(0)
+        return self.fly_out.read()
+
+    def rows(self) -> list[dict]:
+        with open(self.log, newline="") as f:
+            return list(csv.DictReader(f))
+
+    def truth_rows(self) -> list[dict]:
+        with open(self.truth, newline="") as f:
+            return list(csv.DictReader(f))
+
+
+@pytest.fixture
+def flight(tmp_path):
+    made = []
+
+    def make(*a, **kw):
+        f = Flight(tmp_path / f"f{len(made)}", *a, **kw)
+        made.append(f)
+        return f
+
+    for i in range(4):
+        (tmp_path / f"f{i}").mkdir()
+    yield make
+    for f in made:
+        f.close()
+
+
+def hover_metrics(f: Flight, t_from: float, t_to: float) -> tuple[float, float]:
+    t0 = float(next(r for r in f.rows() if r["phase"] == "flying")["t_s"])
+    win = [r for r in f.truth_rows() if t0 + t_from <= float(r["time_s"]) < t0 + t_to]
+    assert len(win) > 0.9 * 36 * (t_to - t_from)
+    err = [float(r["agl_m"]) - 2.0 for r in win]
+    rmse = math.sqrt(sum(e * e for e in err) / len(err))
+    lat = max(math.hypot(float(r["north_m"]), float(r["east_m"])) for r in win)
+    return rmse, lat
+
+
+EXPECTED = {
+    "px4": ("vehicle found: PX4 (autopilot 12)", "DO_SET_MODE OFFBOARD: accepted"),
+    "ardupilot": (
+        "vehicle found: ArduPilot (autopilot 3)",
+        "GUID_OPTIONS = 8: SET_ATTITUDE_TARGET thrust is raw thrust",
+        "DO_SET_MODE GUIDED_NOGPS: accepted",
+        "vehicle ARMED, mode GUIDED_NOGPS",
+        "DO_SET_MODE LAND: accepted",
+    ),
+}
+
+
+@pytest.mark.parametrize("flavor", ["px4", "ardupilot"])
+@pytest.mark.parametrize("clock", ["lockstep", "realtime"])
+def test_fly_pid_holds_2m(flight, flavor, clock):
+    duration = 35.0 if clock == "lockstep" else 25.0
+    vehicle_args = ["--param", "GUID_OPTIONS=8"] if flavor == "ardupilot" else []
+    vehicle_args += ["--speed", "4"] if clock == "realtime" else ["--lockstep-start", "free-run"]
+    f = flight(flavor, clock, fly_args=["--duration", f"{duration:g}"], vehicle_args=vehicle_args)
+    code = f.wait_fly(timeout=150)
+    out = f.output
+    assert code == 0, out
+    for line in (*EXPECTED[flavor], "ARM: accepted", "policy in control", "landed and disarmed"):
+        assert line in out, out
+    rmse, lat = hover_metrics(f, 10.0, duration)
+    print(f"{flavor} {clock}: altitude RMSE {rmse * 100:.2f} cm, lateral max {lat * 100:.2f} cm")
+    assert rmse < 0.05 and lat < 0.10
+
+
+def test_guid_options_0_refused(flight):
+    f = flight("ardupilot", "lockstep", fly_args=["--duration", "5"])
+    code = f.wait_fly(timeout=60)
+    out = f.output
+    assert code == 1, out
+    assert "GUID_OPTIONS = 0: bit 3 (8) is clear" in out and "Refusing to fly" in out, out
+    assert "--allow-param-write" in out
+    assert "ARM" not in out.replace("ARMING_CHECK", ""), out  # never armed
+    assert "ARMING_CHECK" not in out  # and never touched
+
+
+def test_guid_options_0_set_with_allow_param_write(flight):
+    f = flight("ardupilot", "lockstep", fly_args=["--duration", "6", "--allow-param-write"],
+               vehicle_args=["--param", "GUID_OPTIONS=1"])  # fmt: skip
+    code = f.wait_fly(timeout=90)
+    out = f.output
+    assert code == 0, out
+    assert "PARAM_SET GUID_OPTIONS 9 (was 1" in out, out  # other bits kept
+    assert "GUID_OPTIONS set to 9 (was 1; PARAM_SET echoed)" in out, out
+    assert out.index("GUID_OPTIONS set to 9") < out.index("ARM: accepted")
+    assert "landed and disarmed" in out
+
+
+def test_prearm_failure_reported(flight):
+    """Pre-arm checks that never pass: fly waits, reports ArduPilot's PreArm reason, never arms."""
+    f = flight(
+        "ardupilot",
+        "lockstep",
+        fly_args=["--duration", "5", "--preflight-timeout", "35"],
+        vehicle_args=["--param", "GUID_OPTIONS=8", "--param", "SIM_PREARM_S=50"],
+    )
+    code = f.wait_fly(timeout=120)
+    out = f.output
+    assert code == 1, out
+    assert "vehicle says: PreArm: EKF attitude is bad" in out, out
+    assert "not ready to arm after 35 s: pre-arm checks fail" in out, out
+    assert "PreArm: EKF attitude is bad" in out.splitlines()[-1], out
+    assert "ARM: accepted" not in out
