@@ -97,14 +97,17 @@ class SourceStats:
 class SimStreamSource:
     """Receives the simulator's frames on ``udpin://HOST:PORT``."""
 
-    def __init__(self, url: str, wait_wall_s: float = 0.5) -> None:
-        host, port = parse_udpin(url)
+    def __init__(self, url: str | None, wait_wall_s: float = 0.5) -> None:
+        """``url=None``: no socket; datagrams come through :meth:`feed` (tests, replays)."""
         self.url = url
         self.wait_wall_s = wait_wall_s
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
-        self.sock.bind((host, port))
-        self.sock.setblocking(False)
+        self.sock: socket.socket | None = None
+        if url is not None:
+            host, port = parse_udpin(url)
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+            self.sock.bind((host, port))
+            self.sock.setblocking(False)
         self.stats = SourceStats()
         self.camera: CameraModel | None = None
         self._cam_key: str | None = None
@@ -113,9 +116,23 @@ class SimStreamSource:
         self._ready: list[Frame] = []
 
     def close(self) -> None:
-        self.sock.close()
+        if self.sock is not None:
+            self.sock.close()
+
+    def feed(self, datagram: bytes) -> list[Frame]:
+        """Process one datagram; returns (and consumes) the frames completed so far."""
+        self._on_datagram(datagram)
+        out, self._ready = self._ready, []
+        return out
+
+    @property
+    def next_deliver_ms(self) -> int | None:
+        """Delivery time of the next packet as announced by the last one (None: unknown)."""
+        return self._next_ms
 
     def _drain(self) -> None:
+        if self.sock is None:
+            return
         while True:
             try:
                 data = self.sock.recv(65536)
@@ -170,7 +187,7 @@ class SimStreamSource:
         """Frames delivered up to the step at vehicle time ``t_s`` (blocks while one is due)."""
         t_ms = int(t_s * 1000.0 + 0.5) if t_ms is None else t_ms
         self._drain()
-        while self._next_ms is not None and self._next_ms <= t_ms:
+        while self.sock is not None and self._next_ms is not None and self._next_ms <= t_ms:
             self.stats.waits += 1
             ready, _, _ = select.select([self.sock], [], [], self.wait_wall_s)
             if not ready:
