@@ -64,9 +64,7 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         metavar="ADDR",
         help="Dask distributed scheduler, e.g. tcp://host:8786 (needs the 'cluster' extra)",
     )
-    p.add_argument(
-        "--out", type=Path, metavar="DIR", help="default runs/sweep-<name>-<timestamp>/"
-    )
+    p.add_argument("--out", type=Path, metavar="DIR", help="default runs/sweep-<name>-<timestamp>/")
     p.add_argument("--seed0", type=_nonneg_int, default=0, metavar="N", help="first seed (0)")
     p.add_argument("--timeout", type=float, default=None, metavar="WALL_S", help="per run")
     p.add_argument("--no-figures", action="store_true", help="skip the fig*.png")
@@ -171,7 +169,6 @@ def sweep_command(args: argparse.Namespace) -> int:
         args.scenario, seeds, out, workers=args.workers, scheduler=args.scheduler,
         timeout_s=args.timeout, run_plots=args.run_plots, progress=not args.no_progress,
     )  # fmt: skip
-    agg = aggregate([RunResult(**_fields(r)) for r in results], wall_time_s=wall)
     setpoint = float(sc.setpoints.alt_m[0])
     figures: list[str] = []
     if not args.no_figures:
@@ -181,19 +178,40 @@ def sweep_command(args: argparse.Namespace) -> int:
             figures = [p.name for p in write_figures(results, out, setpoint)]
         except Exception as exc:  # figures are a convenience
             print(f"sitl sweep: warning: figures not written: {exc}", file=sys.stderr)
-    doc: dict[str, Any] = {
-        "scenario": {"name": sc.name, "path": str(args.scenario), "duration_s": sc.duration_s},
-        "seeds": [seeds[0], seeds[-1]],
-        "workers": args.workers or (None if args.scheduler else os.cpu_count()),
-        "scheduler": args.scheduler,
-        "aggregate": agg,
-        "runs": results,
-        "figures": figures,
-    }
+    workers = args.workers or (None if args.scheduler else os.cpu_count())
+    doc = build_sweep_doc(
+        sc.name, str(args.scenario), sc.duration_s, seeds, workers, args.scheduler, results,
+        wall, figures,
+    )  # fmt: skip
+    agg = doc["aggregate"]
     (out / "sweep.json").write_text(json.dumps(doc, indent=1) + "\n")
     print(f"sitl sweep: {sc.name}, {len(results)} runs in {out}", file=sys.stderr)
     print(format_report(agg), file=sys.stderr)
     return EXIT_OK
+
+
+def build_sweep_doc(
+    name: str,
+    path: str,
+    duration_s: float,
+    seeds: list[int],
+    workers: int | None,
+    scheduler: str | None,
+    results: list[dict],
+    wall_time_s: float,
+    figures: list[str],
+) -> dict[str, Any]:
+    """The content of ``sweep.json``."""
+    agg = aggregate([RunResult(**_fields(r)) for r in results], wall_time_s=wall_time_s)
+    return {
+        "scenario": {"name": name, "path": path, "duration_s": duration_s},
+        "seeds": [seeds[0], seeds[-1]] if seeds else [],
+        "workers": workers,
+        "scheduler": scheduler,
+        "aggregate": agg,
+        "runs": results,
+        "figures": figures,
+    }
 
 
 def _fields(d: dict) -> dict:
