@@ -348,6 +348,13 @@ def launch(
         pending.sort(key=lambda x: x[0])
         controller_event_exit = False
         controller_exit_noted = False
+        # a controller that gives up after the vehicle cut the link (link_outage) does what a
+        # controller should: its exit is expected, not a process failure
+        link_cut_s = min(
+            (e.t_s for e in scenario.events
+             if e.type == "link_outage" and e.params.get("direction") != "to_vehicle"),
+            default=float("inf"),
+        )  # fmt: skip
         stalled = False
         last_progress_wall = time.perf_counter()
 
@@ -371,6 +378,9 @@ def launch(
             if cproc.poll() is not None and not controller_exit_noted:
                 controller_exit_noted = True
                 ctl.returncode = cproc.returncode
+                if result.sim_time_s >= link_cut_s - 1e-9 and not controller_event_exit:
+                    controller_event_exit = True
+                    ctl.note = f"exited after the link outage at {link_cut_s:g} s"
                 if controller_event_exit:
                     ctl.stopped_by = "event"
                 elif cproc.returncode != 0:
@@ -424,7 +434,10 @@ def launch(
                 ctl.note = f"did not exit on SIGINT within {stop_grace_s:g} s; needed {last}"
         elif ctl.returncode is None:
             ctl.returncode = cproc.returncode
-            if ctl.returncode != 0 and not controller_event_exit:
+            if result.sim_time_s >= link_cut_s - 1e-9:
+                ctl.stopped_by = "event"
+                ctl.note = f"exited after the link outage at {link_cut_s:g} s"
+            elif ctl.returncode != 0 and not controller_event_exit:
                 ctl.failed = True
                 ctl.note = f"{_describe_exit(ctl.returncode)} after the vehicle stopped"
                 result.failures.append(f"controller {ctl.note} (see {paths.controller_log})")

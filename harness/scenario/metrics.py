@@ -7,7 +7,7 @@ Two layers:
 - :data:`METRICS`, the registry that criteria and ``summary.json`` use: each :class:`MetricSpec`
   knows its unit, whether it is a number or a boolean, which parameters it takes and how to
   compute itself from a :class:`RunData` (truth columns, setpoint schedule, controller log) over a
-  window ``(t0_s, t1_s)`` (inclusive, simulation seconds).
+  window ``(t0_s, t1_s)`` (simulation seconds; t0 <= t < t1, or t <= t1 when t1 is the run's end).
 
 A metric that cannot be computed (no samples in the window, a column missing from the log, a
 vehicle that never took off) returns ``nan``; a criterion over ``nan`` fails with that reason.
@@ -49,7 +49,10 @@ class SetpointSchedule:
         return cls(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
 
     def _index(self, times_s: np.ndarray) -> np.ndarray:
-        idx = np.searchsorted(self.t_s, np.asarray(times_s, dtype=float), side="right") - 1
+        # sample times are sums of physics steps (19.99999999 for the tick at 20 s): a little
+        # slack so that a setpoint change lands on the tick it was meant for
+        t = np.asarray(times_s, dtype=float) + 1e-6
+        idx = np.searchsorted(self.t_s, t, side="right") - 1
         return np.clip(idx, 0, len(self.t_s) - 1)
 
     def at(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -68,10 +71,15 @@ class SetpointSchedule:
 # Pure array functions
 
 
-def window_mask(t_s: np.ndarray, window: tuple[float, float], eps: float = 1e-9) -> np.ndarray:
-    """Samples with ``t0 <= t <= t1`` (inclusive, with a little slack for float time stamps)."""
+def window_mask(
+    t_s: np.ndarray, window: tuple[float, float], eps: float = 1e-6, include_end: bool = True
+) -> np.ndarray:
+    """Samples with ``t0 <= t <= t1`` (``t0 <= t < t1`` with ``include_end=False``), with a
+    little slack for float time stamps (the tick at 20 s is stamped 19.99999999...)."""
     t0, t1 = window
-    return (t_s >= t0 - eps) & (t_s <= t1 + eps)
+    if include_end:
+        return (t_s >= t0 - eps) & (t_s <= t1 + eps)
+    return (t_s >= t0 - eps) & (t_s < t1 - eps)
 
 
 def rmse(err: np.ndarray) -> float:
@@ -258,7 +266,9 @@ PX4_FAILSAFE_CUSTOM = {
 
 def _windowed(data: RunData, window: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     t = data.t_s
-    m = window_mask(t, window)
+    # a window ends *before* the tick at its end time (that tick belongs to what follows, e.g.
+    # the setpoint after an event), except a window that ends with the run
+    m = window_mask(t, window, include_end=window[1] >= data.duration_s - 1e-6)
     return t, m
 
 
@@ -323,6 +333,23 @@ def _crashed(data: RunData, window: tuple[float, float]) -> bool:
     _, m = _windowed(data, window)
     col = data.numeric("crashed")
     return bool(np.any(col[m] > 0.5))
+
+
+def _landed(data: RunData, window: tuple[float, float]) -> bool:
+    """On the ground and not armed at the last sample of the window (a completed landing)."""
+    _, m = _windowed(data, window)
+    if not np.any(m):
+        raise MissingData("no samples in the window")
+    last = np.flatnonzero(m)[-1]
+    on_ground = data.numeric("on_ground")[last] > 0.5
+    armed = data.numeric("armed")[last] > 0.5 if "armed" in data.truth else False
+    return bool(on_ground and not armed)
+
+
+def _max_abs_rate(data: RunData, window: tuple[float, float], axis: str) -> float:
+    _, m = _windowed(data, window)
+    col = {"vertical": "vd_mps", "north": "vn_mps", "east": "ve_mps"}[axis]
+    return max_abs(data.numeric(col)[m])
 
 
 def mode_names(mode: np.ndarray) -> np.ndarray:
@@ -447,6 +474,21 @@ METRICS: dict[str, MetricSpec] = {
             "",
             "the vehicle left OFFBOARD for a failsafe mode (LAND/HOLD/RTL)",
             _failsafe_triggered,
+        ),
+        MetricSpec(
+            "landed",
+            "bool",
+            "",
+            "on the ground and disarmed at the window's last sample (a completed landing)",
+            _landed,
+        ),
+        MetricSpec(
+            "max_abs_speed_mps",
+            "float",
+            "m/s",
+            "largest |velocity| along axis (vertical, north, east)",
+            _max_abs_rate,
+            {"axis": ParamSpec("choice", "vertical", choices=("vertical", "north", "east"))},
         ),
         MetricSpec(
             "settling_time_s",
