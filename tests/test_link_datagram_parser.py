@@ -1,0 +1,91 @@
+"""controllers.link.connection.DatagramParser == pymavlink's parse_buffer, message for message."""
+
+from __future__ import annotations
+
+import os
+import random
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from controllers.link.connection import DatagramParser, mavlink
+
+
+def _mav(system: int = 1, component: int = 1):
+    m = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+    m.robust_parsing = True
+    return m
+
+
+def _frames() -> list[bytes]:
+    tx = _mav()
+    msgs = [
+        tx.heartbeat_encode(2, 12, 157, 393216, 4, 3),
+        tx.attitude_encode(1234, 0.1, -0.2, 3.0, 0.01, 0.02, -0.03),
+        tx.local_position_ned_encode(1234, 1.5, -2.0, -3.25, 0.1, 0.0, -0.5),
+        tx.highres_imu_encode(
+            1234000, 0.1, 0.2, -9.8, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, 1013.0, 0, 1.0, 25.0, 0x1FFF, 0
+        ),
+        tx.attitude_quaternion_encode(1234, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, [0.0] * 4),
+        tx.sys_status_encode(1, 2, 3, 250, 16000, 100, 0, 0, 0, 0, 0, 0, 90, 0, 0, 0),
+        tx.extended_sys_state_encode(0, 1),
+        tx.distance_sensor_encode(1234, 5, 1200, 206, 0, 0, 25, 255, 0.0, 0.0, [0.0] * 4, 100),
+        tx.statustext_encode(6, b"hello world", 0, 0),
+        tx.command_ack_encode(400, 0, 0, 0, 255, 191),
+        tx.battery_status_encode(0, 1, 1, 2500, [4000] * 10, 100, 0, -1, 90, 0, 1, [0] * 4, 0, 0),
+        tx.param_value_encode(b"COM_OF_LOSS_T", 1.0, 9, 60, 3),
+        tx.autopilot_version_encode(8192, 1, 2, 3, 4, [0] * 8, [1] * 8, [2] * 8, 5, 6, 7, [0] * 18),
+    ]
+    return [bytes(m.pack(tx)) for m in msgs]
+
+
+def _same(a, b) -> None:
+    assert type(a) is type(b)
+    assert a.get_type() == b.get_type()
+    if a.get_type() == "BAD_DATA":
+        assert bytes(a.data) == bytes(b.data) and a.reason == b.reason
+        return
+    assert a.to_dict() == b.to_dict()
+    assert bytes(a.get_msgbuf()) == bytes(b.get_msgbuf())
+    assert a.get_crc() == b.get_crc() and a.get_seq() == b.get_seq()
+    assert (a.get_srcSystem(), a.get_srcComponent()) == (b.get_srcSystem(), b.get_srcComponent())
+    assert vars(a.get_header()) == vars(b.get_header())
+    assert a._signed == b._signed and a._fieldnames == b._fieldnames
+
+
+def _check(datagrams: list[bytes]) -> None:
+    ref, fast = _mav(255, 191), DatagramParser(_mav(255, 191))
+    for d in datagrams:
+        want = ref.parse_buffer(d) or []
+        got = fast.parse(d)
+        assert len(got) == len(want), d
+        for a, b in zip(got, want, strict=True):
+            _same(a, b)
+    assert fast.mav.total_packets_received == ref.total_packets_received
+    assert fast.mav.total_bytes_received == ref.total_bytes_received
+
+
+def test_bursts_decode_like_pymavlink():
+    frames = _frames()
+    _check([b"".join(frames), *frames, b"".join(frames[1:3])])
+
+
+def test_bad_data_falls_back_to_pymavlink():
+    frames = _frames()
+    burst = b"".join(frames[:4])
+    bad_crc = bytearray(burst)
+    bad_crc[len(frames[0]) + 12] ^= 0xFF  # inside the second frame's payload
+    truncated = burst[:-5]
+    garbage = b"\x01\x02garbage" + burst
+    rng = random.Random(1)
+    noise = [bytes(rng.randrange(256) for _ in range(rng.randrange(1, 80))) for _ in range(50)]
+    mixed = [frames[1] + n + frames[2] for n in noise[:10]]
+    _check([bytes(bad_crc), truncated, garbage, *noise, *mixed, burst])
+
+
+def test_mavlink1_and_unknown_ids_go_to_pymavlink():
+    tx1 = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    v1 = bytes(tx1.attitude_encode(1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(tx1, force_mavlink1=True))
+    frames = _frames()
+    unknown = bytearray(frames[1])
+    unknown[7:10] = (0xF0, 0xFF, 0x00)  # an id no dialect defines
+    _check([v1 + frames[2], bytes(unknown) + frames[2], frames[2] + v1])
