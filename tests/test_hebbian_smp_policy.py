@@ -19,10 +19,16 @@ def _estimate(p: float, v: float, a: float) -> SimpleNamespace:
     )  # fmt: skip
 
 
+#: hover_config's point-mass tuning (the JSBSim defaults of SmpConfig are for ~45 m/s^2 per unit)
+POINT_MASS_CFG = SmpConfig(
+    alt_sp_m=1.0, delay_steps=None, learning_s=300.0, seed=3, thrust_offset=0.5,
+    bump_base_delta=0.1, eta=2e-4, sigma=None, input_scales=None,
+)  # fmt: skip
+
+
 def test_smp_policy_estimates_delay_learns_and_saves(tmp_path) -> None:
     save = tmp_path / "hover.npz"
-    cfg = SmpConfig(alt_sp_m=1.0, delay_steps=None, learning_s=300.0, seed=3,
-                    save_path=str(save))  # fmt: skip
+    cfg = POINT_MASS_CFG.__class__(**{**POINT_MASS_CFG.__dict__, "save_path": str(save)})
     policy = SmpPolicy(cfg)
     assert isinstance(policy, Policy)
     plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(0))

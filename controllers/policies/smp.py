@@ -42,13 +42,14 @@ class SmpConfig:
     alt_sp_m: float = 2.0
     n_units: int = 100
     seed: int = 0
-    thrust_offset: float = 0.5
-    """The one structural prior: above the dead band (0.40) yet below hover (~0.63)."""
+    thrust_offset: float = 0.6
+    """The structural prior: bridges the dead band (0.40) yet stays below lift-off in ground
+    effect (0.612) and hover (0.627), so the vehicle sits on the ground until it learns."""
     delay_steps: int | None = 2
     """T; ``None``: estimate it with a bump at the start (``bump_steps`` of random thrust)."""
     bump_steps: int = 180
     bump_amplitude: float = 0.15
-    bump_base_delta: float = 0.1
+    bump_base_delta: float = 0.0
     """The bump excites thrust_offset + bump_base_delta +- bump_amplitude (white, clipped)."""
     washout_steps: int = 300
     learning_s: float = 547.0
@@ -56,11 +57,15 @@ class SmpConfig:
     """``None``: keep testing until the flight ends."""
     annealed: bool = True
     eta: float | None = None
-    """eta_0; ``None``: :func:`hover_config`'s default for N."""
-    sigma: float | None = None
-    """Exploration sigma on thrust; ``None``: :func:`hover_config`'s default."""
-    input_scales: tuple[float, float, float] | None = None
-    """Divisors of (p, v, a); ``None``: :func:`hover_config`'s default."""
+    """eta_0; ``None``: 1e-3 x 100 / N (tuned on the JSBSim quadrotor, docs/learning.md)."""
+    sigma: float | None = 0.03
+    """Exploration sigma on thrust (the exploration-amplitude prior). 0.03: the quadrotor's
+    thrust gain is ~45 m/s^2 per unit of command, so this is ~1.3 m/s^2 of exploration;
+    ``None``: :func:`hover_config`'s point-mass default (0.15)."""
+    input_scales: tuple[float, float, float] | None = (3.0, 1.0, 5.0)
+    """Divisors of (p [m], v [m/s], a [m/s^2]). 3 m for p keeps the units unsaturated up to
+    ~6 m, so states above and below the setpoint stay distinguishable; ``None``:
+    :func:`hover_config`'s point-mass default (0.3, 1, 5)."""
     anneal_steps: float | None = None
     """Annealing time constant [steps]; ``None``: :func:`hover_config`'s default."""
     halts: tuple[tuple[float, float], ...] = ()
@@ -117,7 +122,8 @@ class SmpPolicy:
         c = self.cfg
         cfg = hover_config(
             n_units=c.n_units, delay_steps=delay_steps, thrust_offset=c.thrust_offset,
-            annealed=c.annealed, eta=c.eta, sigma=c.sigma, anneal_steps=c.anneal_steps,
+            annealed=c.annealed, eta=1e-3 * 100.0 / c.n_units if c.eta is None else c.eta,
+            sigma=c.sigma, anneal_steps=c.anneal_steps,
             input_scales=c.input_scales,
             washout_steps=c.washout_steps, learning_s=c.learning_s, testing_s=c.testing_s,
         )  # fmt: skip
@@ -157,9 +163,9 @@ class SmpPolicy:
                 self._make_primitive(self.delay.lag)
         if self.primitive is not None:
             prim = self.primitive
+            phase = _PHASE_CODE[prim.phase]  # the phase this step runs in
             thrust = float(prim.step(np.array([p, v, a]), reward)[0])
             y = float(prim.last_readout[0])
-            phase = _PHASE_CODE[prim.phase]
             mod = float(prim.learner.modulator[0])
             w = float(np.linalg.norm(prim.W_out))
         signals = {
@@ -241,6 +247,37 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="no eta annealing (the paper's constant learning rate)",
     )
     g.add_argument(
+        "--eta", type=float, default=None, help="EH learning rate eta_0 (default 1e-3 x 100/N)"
+    )
+    g.add_argument("--sigma", type=float, default=d.sigma, help="exploration noise sigma on thrust")
+    g.add_argument(
+        "--input-scales",
+        default=",".join(f"{x:g}" for x in d.input_scales or ()),
+        metavar="P,V,A",
+        help="divisors of the reservoir inputs (p [m], v [m/s], a [m/s^2])",
+    )
+    g.add_argument(
+        "--anneal-steps",
+        type=float,
+        default=None,
+        metavar="STEPS",
+        help="eta annealing eta_0 / (1 + t/STEPS) (default 4000; see --constant-eta)",
+    )
+    g.add_argument(
+        "--halt",
+        action="append",
+        default=[],
+        metavar="T_S:DUR_S",
+        help="halt the controller at T_S for DUR_S seconds, holding the last command "
+        "(repeatable; the in-controller variant of the controller_pause event)",
+    )
+    g.add_argument(
+        "--states",
+        default=None,
+        metavar="FILE.npz",
+        help="write reservoir states at the end (default with --log: LOG stem + .states.npz)",
+    )
+    g.add_argument(
         "--load",
         default=None,
         metavar="FILE.npz",
@@ -254,8 +291,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _halts(items: list[str]) -> tuple[tuple[float, float], ...]:
+    out = []
+    for item in items:
+        t0, _, dur = str(item).partition(":")
+        try:
+            out.append((float(t0), float(dur)))
+        except ValueError:
+            raise SystemExit(f"fly smp: --halt {item!r}: expected T_S:DUR_S") from None
+    return tuple(out)
+
+
 def build(args: argparse.Namespace) -> SmpPolicy:
     delay = None if str(args.delay).lower() == "auto" else int(args.delay)
+    scales = tuple(float(x) for x in str(args.input_scales).split(","))
+    if len(scales) != 3 or min(scales) <= 0:
+        raise SystemExit("fly smp: --input-scales: expected three positive numbers P,V,A")
+    log = getattr(args, "log", None)
+    states = args.states
+    save = args.save
+    if log:
+        stem = Path(log).with_suffix("")
+        states = states or f"{stem}.states.npz"
+        save = save or str(Path(log).parent / "primitive.npz")
     return SmpPolicy(
         SmpConfig(
             alt_sp_m=args.setpoint_alt,
@@ -266,9 +324,15 @@ def build(args: argparse.Namespace) -> SmpPolicy:
             washout_steps=args.washout_steps,
             learning_s=args.learn_s,
             annealed=not args.constant_eta,
+            eta=args.eta,
+            sigma=args.sigma,
+            input_scales=scales,  # type: ignore[arg-type]
+            anneal_steps=args.anneal_steps,
+            halts=_halts(args.halt),
+            states_path=states,
             thrust_max=getattr(args, "max_thrust", 1.0),
             load_path=args.load,
-            save_path=args.save,
+            save_path=save,
         )
     )
 

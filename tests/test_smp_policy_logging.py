@@ -1,0 +1,70 @@
+"""fly smp: halts (controller halted, last command held), reservoir-state logging, CLI wiring."""
+
+from __future__ import annotations
+
+import argparse
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from controllers.policies.smp import SmpConfig, SmpPolicy, add_arguments, build
+
+
+def _est(p: float, v: float = 0.0, a: float = 0.0) -> SimpleNamespace:
+    return SimpleNamespace(
+        agl_m=p, pos_ned_m=np.array([0.0, 0.0, -p]), vel_ned_mps=np.array([0.0, 0.0, -v]),
+        accel_ned_mps2=np.array([0.0, 0.0, -a]), euler_rad=np.zeros(3),
+    )  # fmt: skip
+
+
+def _fly(policy: SmpPolicy, n: int, t0: float = 0.0):
+    out = []
+    for k in range(n):
+        t = t0 + k / 36.0
+        cmd, sig = policy.step(_est(1.0 + 0.1 * np.sin(k / 10), 0.1, 0.2), t)
+        out.append((t, cmd.thrust_norm, sig))
+    return out
+
+
+def test_halt_holds_last_command_and_freezes_the_primitive():
+    cfg = SmpConfig(delay_steps=1, washout_steps=10, learning_s=5.0, testing_s=None,
+                    halts=((2.0, 1.0),))  # fmt: skip
+    pol = SmpPolicy(cfg)
+    rows = _fly(pol, 4 * 36)
+    halted = [r for r in rows if 2.0 <= r[0] < 3.0]
+    assert halted and all(r[2]["halted"] == 1.0 for r in halted)
+    before = [r for r in rows if r[0] < 2.0][-1]
+    assert all(r[1] == before[1] for r in halted)  # the last command, held
+    assert pol.primitive.step_count == len(rows) - len(halted)  # no reservoir steps
+    assert rows[-1][2]["halted"] == 0.0
+
+
+def test_states_npz_has_learning_decimated_and_every_test_step(tmp_path):
+    path = tmp_path / "s.npz"
+    cfg = SmpConfig(delay_steps=1, washout_steps=36, learning_s=2.0, testing_s=None, n_units=20,
+                    states_path=str(path), states_every=9)  # fmt: skip
+    pol = SmpPolicy(cfg)
+    _fly(pol, 36 + 72 + 50)
+    pol.close()
+    d = np.load(path)
+    assert d["r"].shape[1] == 20 and d["r"].dtype == np.float32
+    assert (d["phase"] == 2.0).sum() == 50
+    assert 0 < (d["phase"] == 1.0).sum() <= 72 // 9 + 1
+    assert len(d["t_s"]) == len(d["r"]) == len(d["agl_m"]) == len(d["thrust"])
+
+
+def test_cli_defaults_next_to_the_log_and_halts(tmp_path):
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    args = p.parse_args(["--delay", "auto", "--halt", "590:3", "--halt", "620:2.5",
+                         "--input-scales", "3,1,5", "--units", "20"])  # fmt: skip
+    args.log = str(tmp_path / "controller.csv")
+    pol = build(args)
+    assert pol.cfg.halts == ((590.0, 3.0), (620.0, 2.5))
+    assert pol.cfg.states_path == str(tmp_path / "controller.states.npz")
+    assert pol.cfg.save_path == str(tmp_path / "primitive.npz")
+    assert pol.cfg.delay_steps is None and pol.cfg.input_scales == (3.0, 1.0, 5.0)
+    args.halt = ["nonsense"]
+    with pytest.raises(SystemExit):
+        build(args)
