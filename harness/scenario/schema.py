@@ -353,6 +353,8 @@ class Scenario:
     alt_reference: str = "agl"
     #: what the metrics measure against: ``setpoints`` plus the setpoint_offset events
     reference: SetpointSchedule | None = None
+    #: free-form labels, e.g. ``"slow"`` (the regression suite leaves those out by default)
+    tags: tuple[str, ...] = ()
 
     @property
     def metric_setpoints(self) -> SetpointSchedule:
@@ -534,7 +536,10 @@ class _Validator:
 
 
 TOP_KEYS = ("scenario", "vehicle", "controller", "setpoints", "events", "criteria")
-SCENARIO_KEYS = ("name", "description", "seed", "duration_s", "timeout_wall_s", "alt_reference")
+SCENARIO_KEYS = (
+    "name", "description", "seed", "duration_s", "timeout_wall_s", "alt_reference", "tags",
+)  # fmt: skip
+TAG_PATTERN = r"[a-z][a-z0-9_-]{0,31}"
 ALT_REFERENCES = ("agl", "origin")
 
 
@@ -651,6 +656,10 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
     sc = v.table(data["scenario"], ("scenario",), SCENARIO_KEYS, ("name", "duration_s"))
     name = v.string(sc["name"], ("scenario", "name"), pattern=r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
     description = v.string(sc.get("description", ""), ("scenario", "description"))
+    tags = tuple(
+        v.string(tag, ("scenario", "tags", i), pattern=TAG_PATTERN)
+        for i, tag in enumerate(v.array(sc.get("tags", []), ("scenario", "tags")))
+    )
     alt_reference = v.string(
         sc.get("alt_reference", "agl"), ("scenario", "alt_reference"), choices=ALT_REFERENCES
     )
@@ -897,6 +906,7 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
         source=source,
         alt_reference=alt_reference,
         reference=reference_setpoints(setpoints, events),
+        tags=tags,
     )
 
 
