@@ -1,0 +1,80 @@
+"""sitl sweep end to end: a tiny sweep (2 seeds of a 6 s scenario) through the real launcher
+(slow: ~40 s on a loaded 2-core machine)."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import pytest
+
+from harness.cli import main as sitl_main
+
+SCENARIO = """
+[scenario]
+name = "smp_tiny"
+seed = 0
+duration_s = 6.0
+alt_reference = "agl"
+
+[vehicle]
+clock = "lockstep"
+noise_free = true
+params = { COM_DISARM_LAND = -1, COM_DISARM_PRFLT = -1, COM_OF_LOSS_T = 10 }
+
+[controller]
+command = "fly smp --setpoint-alt 2.0 --units 20 --delay 1 --washout-steps 36 --learn-s 3"
+
+[[setpoints]]
+t_s = 0.0
+alt_m = 2.0
+
+[[events]]
+t_s = 4.5
+duration_s = 0.5
+type = "controller_pause"
+
+[[criteria]]
+expr = "not crashed"
+
+[[criteria]]
+expr = "rmse_alt_m < 10 over [4, 6]"
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_tiny_sweep_writes_sweep_json_and_figures(tmp_path):
+    sc = tmp_path / "tiny.toml"
+    sc.write_text(textwrap.dedent(SCENARIO))
+    out = tmp_path / "sweep"
+    code = sitl_main(["sweep", str(sc), "--runs", "2", "--workers", "2", "--out", str(out),
+                      "--seed0", "5", "--no-progress"])  # fmt: skip
+    assert code == 0
+    doc = json.loads((out / "sweep.json").read_text())
+    assert [r["seed"] for r in doc["runs"]] == [5, 6]
+    agg = doc["aggregate"]
+    assert agg["runs"] == 2 and agg["passed"] == 2 and agg["success_rate"] == 1.0
+    for r in doc["runs"]:
+        assert r["test_window_s"] == [4.0, 6.0] and r["test_rmse_m"] is not None
+        assert (out / f"seed-{r['seed']:04d}" / "summary.json").exists()
+        assert (out / f"seed-{r['seed']:04d}" / "controller.states.npz").exists()
+    assert "fig5_runs.png" in doc["figures"] and (out / "fig5_runs.png").exists()
+    assert "fig2_learning.png" in doc["figures"]
+
+
+def test_scheduler_without_dask_is_a_clear_error(tmp_path, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_dask(name, *a, **k):
+        if name.startswith("dask"):
+            raise ImportError(name)
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    from harness.study.cli import _dask_client
+
+    with pytest.raises(SystemExit, match="cluster"):
+        _dask_client("tcp://127.0.0.1:1")
