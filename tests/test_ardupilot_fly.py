@@ -206,3 +206,20 @@ def test_prearm_failure_reported(flight):
     assert "not ready to arm after 35 s: pre-arm checks fail" in out, out
     assert "PreArm: EKF attitude is bad" in out.splitlines()[-1], out
     assert "ARM: accepted" not in out
+
+
+def test_ardupilot_lockstep_wait_first_is_deterministic(tmp_path):
+    """Streams only on request + --lockstep-start wait: the vehicle holds tick 0, publishes it
+    afresh once fly asks for LOCAL_POSITION_NED, and two runs give identical controller logs."""
+    logs = []
+    for i in range(2):
+        d = tmp_path / f"run{i}"
+        d.mkdir()
+        args = ["--param", "GUID_OPTIONS=8", "--lockstep-start", "wait"]
+        f = Flight(d, "ardupilot", "lockstep", fly_args=["--duration", "6"], vehicle_args=args)
+        try:
+            assert f.wait_fly(timeout=90) == 0, f.output
+            logs.append(f.log.read_bytes())
+        finally:
+            f.close()
+    assert logs[0] == logs[1]
