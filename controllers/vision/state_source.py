@@ -11,7 +11,8 @@ it replaces fields of the :class:`~controllers.link.estimate.Estimate`, nothing 
   per-axis Kalman filter (position + velocity) driven by the IMU acceleration and updated with
   each marker fix (latency-compensated to the step time) and, optionally, the optical-flow
   velocity. Nothing of the autopilot's position or velocity is used.
-- before the first fix the estimate is "on the ground at the origin" (zeros).
+- before the first fix the estimate is "on the ground at the origin" (zeros); without a fix for
+  ``lost_after_s`` the filter dead-reckons on the IMU with a weak zero-velocity prior.
 
 Per frame a row goes into the vision log (``--vision-log``; by default next to ``--log`` as
 ``*.vision.csv``): estimate, ground truth from the simulator's metadata when present, errors,
@@ -101,13 +102,14 @@ class VisionStateSource:
         estimator: MarkerPoseEstimator,
         log_path: str | None = None,
         use_flow_velocity: bool | None = None,
-        max_fix_age_s: float = 1.0,
+        lost_after_s: float = 0.5,
     ) -> None:
         self.source = source
         self.estimator = estimator
         self.kf = AxisKalman()
         self.use_flow = estimator.config.flow if use_flow_velocity is None else use_flow_velocity
-        self.max_fix_age_s = max_fix_age_s
+        self.lost_after_s = lost_after_s
+        self.lost_velocity_std_mps = 0.5
         self.log = CsvLog(log_path, list(LOG_COLUMNS)) if log_path else None
         self._att: deque[tuple[float, np.ndarray]] = deque(maxlen=64)
         self.last_fix_s = -math.inf
@@ -148,6 +150,10 @@ class VisionStateSource:
                 h = max(-float(self.kf.x[2, 0]), 0.05)
                 self.kf.update_velocity(fix.flow_vel_mps, np.full(3, 0.05 + 0.05 * h))
             self._log(t, frame, fix)
+        if self.kf.initialised and t - self.last_fix_s > self.lost_after_s:
+            # no fix for a while (out of the field, too close to the ground between markers):
+            # a weak zero-velocity prior keeps the dead reckoning from running away
+            self.kf.update_velocity(np.zeros(3), np.full(3, self.lost_velocity_std_mps))
         if not self.kf.initialised:
             pos, vel = np.zeros(3), np.zeros(3)
         else:
