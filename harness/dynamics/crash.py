@@ -45,12 +45,13 @@ class CrashDetector:
         if self.crashed:
             return True
         lim = self.limits
-        # One scalar sum is NaN/inf iff some element is: a single check in the common case.
+        # One scalar sum is NaN/inf iff some element is: a single check in the common case
+        # (plain float sums of .tolist(): numpy's reductions cost more than the 13 additions).
         total = (
-            float(state.pos_ned_m.sum())
-            + float(state.vel_ned_mps.sum())
-            + float(state.quat_wxyz.sum())
-            + float(state.rates_frd_radps.sum())
+            sum(state.pos_ned_m.tolist())
+            + sum(state.vel_ned_mps.tolist())
+            + sum(state.quat_wxyz.tolist())
+            + sum(state.rates_frd_radps.tolist())
             + state.agl_m
         )
         if not math.isfinite(total):
@@ -70,7 +71,7 @@ class CrashDetector:
                     return self._latch(state, f"hard touch-down at {vd:.1f} m/s")
                 if speed > lim.max_impact_speed_mps:
                     return self._latch(state, f"impact at {speed:.1f} m/s")
-            _w, x, y, _z = (float(c) for c in state.quat_wxyz)
+            _w, x, y, _z = state.quat_wxyz.tolist()
             cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # body z . NED down
             tilt = math.acos(max(-1.0, min(1.0, cos_tilt)))
             if tilt > lim.max_ground_tilt_rad:

@@ -132,6 +132,12 @@ def _make_state_builder():
 _build_state = _make_state_builder()
 
 
+_COMMAND_FLOATS = (
+    "roll_rad", "pitch_rad", "yaw_rad", "yaw_rate_radps", "thrust_norm", "roll_rate_radps",
+    "pitch_rate_radps",
+)  # fmt: skip
+
+
 def _finite(name: str, value: float) -> float:
     v = float(value)
     if not math.isfinite(v):
@@ -250,13 +256,13 @@ class QuadrotorFdm:
     # ---- inputs -------------------------------------------------------------------------
     def command(self, cmd: InnerLoopCommand) -> None:
         """Validate (finite, known modes), clamp to the documented limits and write to the FCS."""
-        roll = _finite("roll_rad", cmd.roll_rad)
-        pitch = _finite("pitch_rad", cmd.pitch_rad)
-        yaw = _finite("yaw_rad", cmd.yaw_rad)
-        yaw_rate = _finite("yaw_rate_radps", cmd.yaw_rate_radps)
-        thrust = _finite("thrust_norm", cmd.thrust_norm)
-        roll_rate = _finite("roll_rate_radps", cmd.roll_rate_radps)
-        pitch_rate = _finite("pitch_rate_radps", cmd.pitch_rate_radps)
+        roll, pitch, yaw = float(cmd.roll_rad), float(cmd.pitch_rad), float(cmd.yaw_rad)
+        yaw_rate, thrust = float(cmd.yaw_rate_radps), float(cmd.thrust_norm)
+        roll_rate, pitch_rate = float(cmd.roll_rate_radps), float(cmd.pitch_rate_radps)
+        if not math.isfinite(roll + pitch + yaw + yaw_rate + thrust + roll_rate + pitch_rate):
+            # the sum is finite iff every term is (finite overflow aside): name the culprit
+            for name in _COMMAND_FLOATS:
+                _finite(name, getattr(cmd, name))
         yaw_mode = int(cmd.yaw_mode)
         att_mode = int(cmd.attitude_mode)
         if yaw_mode not in (YawMode.ANGLE, YawMode.RATE):
@@ -327,17 +333,10 @@ class QuadrotorFdm:
         (
             ex, ey, ez, vn, ve, vd, phi, theta, psi, p, q, r, ax, ay, az, grav, agl,
             lat, lon, alt, m1, m2, m3, m4, prop_fz, ge_force, ge_gain,
-        ) = (f() for f in self._get)  # fmt: skip
+        ) = [f() for f in self._get]  # fmt: skip
         c = self._c_ecef_ned
         x0, y0, z0 = self._ecef0_t
         dx, dy, dz = ex * FT_TO_M - x0, ey * FT_TO_M - y0, ez * FT_TO_M - z0
-        pos = np.array(
-            (
-                c[0][0] * dx + c[0][1] * dy + c[0][2] * dz,
-                c[1][0] * dx + c[1][1] * dy + c[1][2] * dz,
-                c[2][0] * dx + c[2][1] * dy + c[2][2] * dz,
-            )
-        )
         # quaternion body -> NED from JSBSim's ZYX Euler angles
         cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
         cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
@@ -361,20 +360,37 @@ class QuadrotorFdm:
             if f() != 0.0:
                 on_ground = True
                 break
+        # All vectors in one array, handed out as views (one conversion instead of eight).
+        v = np.array(
+            (
+                c[0][0] * dx + c[0][1] * dy + c[0][2] * dz,
+                c[1][0] * dx + c[1][1] * dy + c[1][2] * dz,
+                c[2][0] * dx + c[2][1] * dy + c[2][2] * dz,
+                vn * FT_TO_M,
+                ve * FT_TO_M,
+                vd * FT_TO_M,
+                an, ae, ad,
+                w, x, y, z,
+                phi, theta, psi - 2.0 * math.pi if psi > math.pi else psi,
+                p, q, r,
+                fx, fy, fz,
+                m1, m2, m3, m4,
+            )
+        )  # fmt: skip
         return _build_state(
             self._get_time(),
-            pos,
-            np.array((vn * FT_TO_M, ve * FT_TO_M, vd * FT_TO_M)),
-            np.array((an, ae, ad)),
-            np.array((w, x, y, z)),
-            np.array((phi, theta, psi - 2.0 * math.pi if psi > math.pi else psi)),
-            np.array((p, q, r)),
-            np.array((fx, fy, fz)),
+            v[0:3],
+            v[3:6],
+            v[6:9],
+            v[9:13],
+            v[13:16],
+            v[16:19],
+            v[19:22],
             agl * FT_TO_M,
             lat,
             lon,
             alt * FT_TO_M,
-            np.array((m1, m2, m3, m4)),
+            v[22:26],
             (ge_force - prop_fz) * LBF_TO_N,
             ge_gain,
             on_ground,
