@@ -1,0 +1,49 @@
+"""Wall time of the hover-bootstrap study: a few seeds through ``sitl sweep``'s runner, projected
+to the 100-run study.
+
+    python benchmarks/bench_study.py [--scenario scenarios/hover_bootstrap.toml] [--runs 2]
+                                     [--workers 2] [--out /tmp/bench_study]
+
+Prints wall time per run, the real-time factor, the sweep's wall time and the projection
+``100 / workers x wall per run`` (which assumes the machine is otherwise idle).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from harness.study.cli import run_sweep
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenario", type=Path, default=Path("scenarios/hover_bootstrap.toml"))
+    p.add_argument("--runs", type=int, default=2)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed0", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("/tmp/bench_study"))
+    a = p.parse_args(argv)
+    seeds = list(range(a.seed0, a.seed0 + a.runs))
+    results, wall = run_sweep(a.scenario, seeds, a.out, workers=a.workers, progress=False)
+    per_run = [r["wall_time_s"] for r in results if r.get("wall_time_s")]
+    sims = [r["sim_time_s"] for r in results if r.get("sim_time_s")]
+    mean = sum(per_run) / len(per_run)
+    report = {
+        "scenario": str(a.scenario),
+        "runs": len(results),
+        "workers": a.workers,
+        "sweep_wall_s": wall,
+        "wall_per_run_s": per_run,
+        "realtime_factor": (sum(sims) / sum(per_run)) if sims else None,
+        "projected_100_runs_s": 100 * mean / a.workers,
+        "passed": [r["passed"] for r in results],
+    }
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
