@@ -217,9 +217,9 @@ class ThrustClamp(Injection):
     uses_command = True
 
     def command(self, now_s, cmd):
-        if not self.engine.vehicle.commander.armed:
-            return cmd
-        t = min(max(cmd.thrust_norm, self.p["min_norm"]), self.p["max_norm"])
+        t = min(cmd.thrust_norm, self.p["max_norm"])
+        if self.engine.vehicle.commander.armed:  # a disarmed vehicle's props stay idle
+            t = max(t, self.p["min_norm"])
         return cmd if t == cmd.thrust_norm else dataclasses.replace(cmd, thrust_norm=t)
 
 
