@@ -191,3 +191,11 @@ def test_gcs_failsafe(ap):
     ap.update(10.1, state(10.1, z=-2.0, on_ground=False), False)
     assert ap.mode is FlightMode.LAND and conv.custom_mode(ap.mode, ap.mode_number) == 6  # RTL
     assert (2, "GCS Failsafe") in ap.pop_statustexts()
+
+
+def test_guid_options_cleared_in_flight_is_noticed():
+    f = bound()
+    f.on_message(param_value("GUID_OPTIONS", 8.0))
+    assert f.thrust_is_raw()
+    f.on_message(param_value("GUID_OPTIONS", 0.0))  # somebody else changed it: broadcast
+    assert not f.thrust_is_raw()

@@ -223,3 +223,31 @@ def test_ardupilot_lockstep_wait_first_is_deterministic(tmp_path):
         finally:
             f.close()
     assert logs[0] == logs[1]
+
+
+def test_guid_options_cleared_in_flight_lands(flight):
+    """Another GCS clears GUID_OPTIONS bit 3 mid-flight: fly sees the PARAM_VALUE broadcast and
+    lands instead of feeding raw thrust into the climb-rate interface."""
+    import os
+
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+
+    f = flight("ardupilot", "realtime", fly_args=["--duration", "60"],
+               vehicle_args=["--param", "GUID_OPTIONS=8", "--speed", "2"])  # fmt: skip
+    deadline = time.monotonic() + 60
+    while "policy in control" not in f.output:
+        assert time.monotonic() < deadline and f.fly.poll() is None, f.output
+        time.sleep(0.2)
+    time.sleep(2.0)
+    port = int(f.vehicle.args[f.vehicle.args.index("--mavlink") + 1].rsplit(":", 1)[1])
+    gcs = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=254)
+    try:
+        gcs.mav.param_set_send(1, 1, b"GUID_OPTIONS", 0.0, mavutil.mavlink.MAV_PARAM_TYPE_INT32)
+        code = f.wait_fly(timeout=90)
+    finally:
+        gcs.close()
+    out = f.output
+    assert code == 1, out
+    assert "no longer reads thrust as raw thrust (GUID_OPTIONS) -> LAND" in out, out
+    assert "landed and disarmed" in out, out

@@ -668,6 +668,10 @@ class Session:
             self.event(self.reason)
             return self._idle()
         violation = self.safety.envelope_violation(est)
+        if violation is None and not self.flavor.thrust_is_raw():
+            # e.g. ArduPilot GUID_OPTIONS bit 3 cleared in flight (PARAM_VALUE broadcast):
+            # our raw thrust would now be read as a climb-rate demand
+            violation = "autopilot no longer reads thrust as raw thrust (GUID_OPTIONS) -> LAND"
         if violation is not None:
             self.exit_code = EXIT_FAILED
             self.reason = violation
