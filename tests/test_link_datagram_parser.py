@@ -89,3 +89,15 @@ def test_mavlink1_and_unknown_ids_go_to_pymavlink():
     unknown = bytearray(frames[1])
     unknown[7:10] = (0xF0, 0xFF, 0x00)  # an id no dialect defines
     _check([v1 + frames[2], bytes(unknown) + frames[2], frames[2] + v1])
+
+
+def test_wanted_skips_decoding_but_checks_crc():
+    frames = _frames()
+    burst = b"".join(frames[:4])
+    fast = DatagramParser(_mav(255, 191), wanted={32})
+    got = fast.parse(burst)
+    assert [m.get_type() for m in got] == ["LOCAL_POSITION_NED"] and fast.skipped == 3
+    bad = bytearray(burst)
+    bad[len(frames[0]) + 12] ^= 0xFF  # corrupt ATTITUDE: reported as bad data, not skipped
+    got = fast.parse(bytes(bad))
+    assert [m.get_type() for m in got] == ["BAD_DATA", "LOCAL_POSITION_NED", "HIGHRES_IMU"]

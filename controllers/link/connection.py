@@ -134,10 +134,15 @@ class DatagramParser:
     ``parse_buffer`` from that byte on, so bad data is reported exactly as before.
 
     UDP only: a MAVLink frame never spans datagrams. (Stream links keep ``parse_buffer``.)
+
+    ``wanted``: optional set of message ids to decode; frames of other ids are still framed and
+    CRC-checked (and counted in ``skipped``) but not decoded into message objects.
     """
 
-    def __init__(self, mav) -> None:
+    def __init__(self, mav, wanted: frozenset[int] | set[int] | None = None) -> None:
         self.mav = mav
+        self.wanted = frozenset(wanted) if wanted is not None else None
+        self.skipped = 0
         self._types: dict[int, _FrameType | None] = {}
 
     def _type(self, msg_id: int) -> _FrameType | None:
@@ -153,6 +158,7 @@ class DatagramParser:
         types = self._types
         header = mavlink.MAVLink_header
         new = object.__new__
+        wanted = self.wanted
         n = len(data)
         i = 0
         while i + _HEADER_V2 + 2 <= n and data[i] == _MAGIC_V2 and data[i + 2] == 0:
@@ -167,6 +173,10 @@ class DatagramParser:
             crc = data[end - 2] | (data[end - 1] << 8)
             if _crc16(data[i + 1 : end - 2] + ft.crc_extra) != crc:
                 break
+            if wanted is not None and msg_id not in wanted:
+                self.skipped += 1
+                i = end
+                continue
             size = ft.size
             payload = data[i + _HEADER_V2 : end - 2]
             if plen < size:
@@ -206,7 +216,7 @@ class DatagramParser:
             i = end
         if i:
             mav.total_bytes_received += i
-            mav.total_packets_received += len(out)
+            mav.total_packets_received += len(out)  # as pymavlink counts: decoded messages
         if i < n:
             rest = mav.parse_buffer(data[i:] if i else data)
             if rest:
