@@ -1,23 +1,28 @@
 """Raw JSBSim speed of our aircraft vs the full two-process lockstep loop, measured side by side.
 
-    python benchmarks/bench_lockstep.py [--sim-seconds 120]
+    python benchmarks/bench_lockstep.py [--sim-seconds 120] [--repeat 3] [--spin-s 0.002]
 
 1. raw: ``FGFDMExec.run()`` of the smp_quad model at 360 Hz in this process (no Python wrapper),
    holding a hover-ish thrust command: steps/s and real-time factor.
 2. wrapper: our ``QuadrotorFdm`` doing what the vehicle does per control tick
    (command + 10 steps + state) — the cost of the SI/NED boundary.
 3. lockstep: ``sitl vehicle --clock lockstep`` as a subprocess, and this process as a minimal
-   pymavlink controller answering each LOCAL_POSITION_NED with one SET_ATTITUDE_TARGET.
+   pymavlink controller answering each LOCAL_POSITION_NED with one SET_ATTITUDE_TARGET
+   (``fly``'s receive path: busy-poll, DatagramParser; see :func:`lockstep_loop`).
 
-Prints each figure and the ratios lockstep/raw and wrapper/raw. Target (issue 2): lockstep
->= 150x real time at 36 Hz control / 360 Hz physics and lockstep/raw >= 0.35.
+Prints each figure and the ratios lockstep/raw and wrapper/raw per run and their medians over
+``--repeat`` runs (default 3): absolute speeds on a shared VM swing 2-3x minute to minute, so
+only figures measured side by side mean anything. Target (issue 2): lockstep >= 150x real time
+at 36 Hz control / 360 Hz physics and lockstep/raw >= 0.35. See benchmarks/README.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import select
 import socket
+import statistics
 import subprocess
 import sys
 import time
@@ -65,51 +70,75 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def lockstep_loop(sim_seconds: float) -> tuple[float, int]:
-    """Real-time factor of the two-process lockstep loop; also returns ticks answered."""
+def lockstep_loop(sim_seconds: float, spin_s: float = 0.002) -> tuple[float, int]:
+    """Real-time factor of the two-process lockstep loop; also returns ticks answered.
+
+    The controller is what ``fly`` does on its receive path, minus the policy: non-blocking
+    receive with a ``spin_s`` busy-poll (sched_yield) before blocking in select, whole datagrams
+    through :class:`controllers.link.connection.DatagramParser` (frames framed and CRC-checked,
+    only LOCAL_POSITION_NED decoded), and the SET_ATTITUDE_TARGET answer framed by the vehicle's
+    own :class:`harness.mavlink.wire.Framer` (bytes identical to pymavlink's packer).
+    """
+    from controllers.link.connection import DatagramParser
+    from harness.mavlink.wire import Framer, message_type
+
     port = free_udp_port()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", port))
-    sock.setblocking(False)  # busy-poll like the vehicle does: no vCPU halt between ticks
+    sock.setblocking(False)
     mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
     mav.robust_parsing = True
+    parser = DatagramParser(mav, wanted={mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED})
+    framer = Framer(255, 190)
+    sat = message_type(mavlink2.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
     cmd = [
         sys.executable, "-m", "harness.cli", "vehicle", "--clock", "lockstep",
         "--lockstep-start", "wait", "--mavlink", f"udpout://127.0.0.1:{port}",
         "--duration", str(sim_seconds), "--noise-free",
     ]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    q = (1.0, 0.0, 0.0, 0.0)
     answered = 0
     t_first = None
-    peer = None
+    last = None
+    recvfrom, sendto = sock.recvfrom, sock.sendto
+    monotonic, sched_yield = time.monotonic, os.sched_yield
     try:
         idle_since = time.perf_counter()
         while True:
             try:
-                data, peer = sock.recvfrom(4096)
+                data, peer = recvfrom(4096)
             except BlockingIOError:
                 if proc.poll() is not None or time.perf_counter() - idle_since > 10.0:
                     break
-                continue
+                spin_until = monotonic() + spin_s
+                while monotonic() < spin_until:
+                    sched_yield()
+                    try:
+                        data, peer = recvfrom(4096)
+                        break
+                    except BlockingIOError:
+                        pass
+                else:
+                    select.select([sock], [], [], 0.05)
+                    continue
             idle_since = time.perf_counter()
-            for msg in mav.parse_buffer(data) or ():
+            for msg in parser.parse(data):
                 if msg.get_msgId() != mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
                     continue
+                tb = msg.time_boot_ms
                 if t_first is None:
-                    t_first = (time.perf_counter(), msg.time_boot_ms)
-                out = mav.set_attitude_target_encode(
-                    msg.time_boot_ms, 1, 1, 0x07, q, 0.0, 0.0, 0.0, 0.0
-                ).pack(mav)
-                sock.sendto(out, peer)
+                    t_first = (time.perf_counter(), tb)
+                # SET_ATTITUDE_TARGET in wire order: time_boot_ms, q[4], body rates, thrust,
+                # target system/component, type_mask (ignore body rates)
+                sendto(
+                    framer.pack(sat, tb, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1, 1, 0x07), peer
+                )
                 answered += 1
-                last = (time.perf_counter(), msg.time_boot_ms)
-            if proc.poll() is not None:
-                break
+                last = (time.perf_counter(), tb)
     finally:
         proc.wait(timeout=30)
         sock.close()
-    if t_first is None or answered < 2:
+    if t_first is None or last is None or answered < 2:
         err = proc.stderr.read().decode() if proc.stderr else ""
         raise RuntimeError(f"the vehicle produced no lockstep telemetry:\n{err}")
     sim = (last[1] - t_first[1]) / 1000.0
@@ -120,19 +149,33 @@ def lockstep_loop(sim_seconds: float) -> tuple[float, int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sim-seconds", type=float, default=120.0)
+    parser.add_argument("--repeat", type=int, default=3, help="runs; medians are reported")
+    parser.add_argument(
+        "--spin-s", type=float, default=0.002, help="controller busy-poll before blocking [s]"
+    )
     args = parser.parse_args()
-    raw = raw_jsbsim(args.sim_seconds)
-    wrapped = wrapper_loop(args.sim_seconds)
-    rtf_lockstep, answered = lockstep_loop(args.sim_seconds)
-    rtf_raw = raw / 360.0
-    rtf_wrapped = wrapped / 360.0
-    print(f"raw JSBSim run()        : {raw:10.0f} steps/s = {rtf_raw:6.1f}x real time at 360 Hz")
-    print(f"QuadrotorFdm per tick   : {wrapped:10.0f} steps/s = {rtf_wrapped:6.1f}x real time")
-    print(f"lockstep, 2 processes   : {rtf_lockstep:6.1f}x real time (36 Hz control, "
-          f"{answered} ticks answered)")
-    print(f"ratio wrapper / raw     : {rtf_wrapped / rtf_raw:.3f}")
-    print(f"ratio lockstep / raw    : {rtf_lockstep / rtf_raw:.3f}   (target >= 0.35)")
-    print(f"lockstep target 150x    : {'met' if rtf_lockstep >= 150 else 'NOT met'}")
+    rows = []
+    for i in range(args.repeat):
+        # side by side: raw, wrapper and lockstep of one run share the machine's current speed
+        rtf_raw = raw_jsbsim(args.sim_seconds) / 360.0
+        rtf_wrapped = wrapper_loop(args.sim_seconds) / 360.0
+        rtf_lockstep, answered = lockstep_loop(args.sim_seconds, args.spin_s)
+        rows.append((rtf_raw, rtf_wrapped, rtf_lockstep, rtf_lockstep / rtf_raw))
+        print(
+            f"run {i + 1}: raw {rtf_raw:6.1f}x  QuadrotorFdm {rtf_wrapped:6.1f}x  lockstep "
+            f"{rtf_lockstep:6.1f}x ({answered} ticks)  lockstep/raw {rtf_lockstep / rtf_raw:.3f}",
+            flush=True,
+        )
+    raw, wrapped, lockstep, ratio = (statistics.median(col) for col in zip(*rows, strict=True))
+    print(f"medians of {args.repeat} runs:")
+    print(
+        f"raw JSBSim run()        : {raw * 360.0:10.0f} steps/s = {raw:6.1f}x real time at 360 Hz"
+    )
+    print(f"QuadrotorFdm per tick   : {wrapped * 360.0:10.0f} steps/s = {wrapped:6.1f}x real time")
+    print(f"lockstep, 2 processes   : {lockstep:6.1f}x real time (36 Hz control)")
+    print(f"ratio wrapper / raw     : {wrapped / raw:.3f}")
+    print(f"ratio lockstep / raw    : {ratio:.3f}   (median of the per-run ratios; target >= 0.35)")
+    print(f"lockstep target 150x    : {'met' if lockstep >= 150 else 'NOT met'}")
 
 
 if __name__ == "__main__":
