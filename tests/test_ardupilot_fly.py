@@ -251,3 +251,19 @@ def test_guid_options_cleared_in_flight_lands(flight):
     assert code == 1, out
     assert "no longer reads thrust as raw thrust (GUID_OPTIONS) -> LAND" in out, out
     assert "landed and disarmed" in out, out
+
+
+def test_sigint_mid_flight_lands_with_mode_land(flight):
+    f = flight("ardupilot", "lockstep", vehicle_args=["--param", "GUID_OPTIONS=8"])
+    deadline = time.monotonic() + 60
+    while "policy in control" not in f.output:
+        assert time.monotonic() < deadline and f.fly.poll() is None, f.output
+        time.sleep(0.2)
+    time.sleep(1.0)
+    f.fly.send_signal(signal.SIGINT)
+    code = f.wait_fly(timeout=60)
+    out = f.output
+    assert code == 1, out
+    assert "interrupted (SIGINT) -> LAND" in out and "DO_SET_MODE LAND: accepted" in out, out
+    assert "vehicle ARMED, mode LAND" in out and "landed and disarmed" in out, out
+    assert float(f.rows()[-1]["agl_m"]) < 0.2
