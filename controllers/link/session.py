@@ -394,6 +394,7 @@ class Session:
             est = self.builder.on_local_position(msg)
             if self.cfg.state_source is not None:
                 est = self.cfg.state_source.update(est)
+                self._check_state_source(est)
             self._step(est)
             return True
         if mtype == "HEARTBEAT":
@@ -630,7 +631,18 @@ class Session:
             return self._disarming(est)
         return self._hold_last()
 
+    def _check_state_source(self, est: Estimate) -> None:
+        """A state source that lost its fix in flight (e.g. no marker for seconds) -> LAND."""
+        problem = getattr(self.cfg.state_source, "problem", None)
+        why = problem(est.time_s) if problem is not None else None
+        if why and self.phase is Phase.FLYING:
+            self.exit_code = EXIT_FAILED
+            self.reason = why
+            self._begin_land(why)
+
     def _arming_gate(self, est: Estimate) -> str | None:
+        if not getattr(self.cfg.state_source, "ready", True):
+            return "state source not ready (no vision fix yet)"
         if est.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND:
             name = LANDED_NAMES.get(est.landed_state, str(est.landed_state))
             return f"not on the ground (EXTENDED_SYS_STATE landed_state {name})"
