@@ -187,3 +187,40 @@ def test_state_source_replaces_position_and_logs_truth(rig, tmp_path):
     header = rows[0].split(",")
     last = dict(zip(header, rows[-1].split(","), strict=True))
     assert abs(float(last["err_agl_m"])) < 0.01 and float(last["err_lateral_m"]) < 0.01
+
+
+def test_state_source_gates_arming_and_reports_lost_fix(rig):
+    from controllers.link.estimate import Estimate
+    from controllers.vision.state_source import VisionStateSource
+
+    _, renderer, cam, layout = rig
+
+    class Frames:
+        blind = False
+
+        def frames_for_step(self, t_s, t_ms=None):
+            s = state(agl=1.0 if not self.blind else 20.0, t=t_s)
+            return [Frame(renderer.render(s), t_s, 0, cam)]
+
+        def close(self):
+            pass
+
+    frames = Frames()
+    src = VisionStateSource(frames, MarkerPoseEstimator(layout), lost_land_s=1.0)
+    assert not src.ready and src.problem(0.0) is None
+    q = np.array([1.0, 0, 0, 0])
+    for k in range(120):
+        t = k / 36.0
+        frames.blind = k >= 36  # 20 m up: the markers are too small to read
+        est = Estimate(
+            time_s=t, time_boot_ms=int(t * 1000 + 0.5), pos_ned_m=np.zeros(3),
+            vel_ned_mps=np.zeros(3), accel_ned_mps2=np.zeros(3), quat_wxyz=q,
+            euler_rad=np.zeros(3), rates_frd_radps=np.zeros(3), agl_m=0.0, agl_from_range=False,
+            accel_from_imu=True, landed_state=2,
+        )  # fmt: skip
+        src.update(est)
+        if k == 0:
+            assert src.ready
+        if k == 60:
+            assert src.problem(t) is None
+    assert "no marker fix" in src.problem(t)

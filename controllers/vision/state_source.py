@@ -12,7 +12,9 @@ it replaces fields of the :class:`~controllers.link.estimate.Estimate`, nothing 
   each marker fix (latency-compensated to the step time) and, optionally, the optical-flow
   velocity. Nothing of the autopilot's position or velocity is used.
 - before the first fix the estimate is "on the ground at the origin" (zeros); without a fix for
-  ``lost_after_s`` the filter dead-reckons on the IMU with a weak zero-velocity prior.
+  ``lost_after_s`` the filter dead-reckons on the IMU with a weak zero-velocity prior; the
+  session does not arm before the first fix (:attr:`ready`) and lands when there has been none
+  for ``lost_land_s`` in flight (:meth:`problem`).
 
 Per frame a row goes into the vision log (``--vision-log``; by default next to ``--log`` as
 ``*.vision.csv``): estimate, ground truth from the simulator's metadata when present, errors,
@@ -103,12 +105,14 @@ class VisionStateSource:
         log_path: str | None = None,
         use_flow_velocity: bool | None = None,
         lost_after_s: float = 0.5,
+        lost_land_s: float = 3.0,
     ) -> None:
         self.source = source
         self.estimator = estimator
         self.kf = AxisKalman()
         self.use_flow = estimator.config.flow if use_flow_velocity is None else use_flow_velocity
         self.lost_after_s = lost_after_s
+        self.lost_land_s = lost_land_s
         self.lost_velocity_std_mps = 0.5
         self.log = CsvLog(log_path, list(LOG_COLUMNS)) if log_path else None
         self._att: deque[tuple[float, np.ndarray]] = deque(maxlen=64)
@@ -119,8 +123,15 @@ class VisionStateSource:
         self.solve_s = 0.0
 
     @property
-    def valid(self) -> bool:
+    def ready(self) -> bool:
+        """A first fix exists (the session does not arm before)."""
         return self.kf.initialised
+
+    def problem(self, t_s: float) -> str | None:
+        """Why the estimate can no longer be trusted (the session lands), or None."""
+        if self.kf.initialised and t_s - self.last_fix_s > self.lost_land_s:
+            return f"VISION: no marker fix for {t_s - self.last_fix_s:.1f} s"
+        return None
 
     def _attitude_at(self, t_s: float) -> np.ndarray | None:
         if not self._att:
