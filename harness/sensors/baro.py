@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from harness.dynamics.state import VehicleState
-from harness.sensors.readings import BaroReading
+from harness.sensors.readings import BaroReading, new_baro_reading
 
 SEA_LEVEL_PRESSURE_PA = 101_325.0
 SEA_LEVEL_TEMPERATURE_K = 288.15
@@ -46,4 +46,4 @@ class BaroModel:
         noise = float(self._rng.normal(0.0, c.noise_std_m)) if c.noise_std_m > 0.0 else 0.0
         alt_m = -float(state.pos_ned_m[2]) + self.drift_m + noise
         pressure = isa_pressure_pa(self._origin_alt_msl_m + alt_m)
-        return BaroReading(state.time_s, pressure, alt_m, c.temperature_degc)
+        return new_baro_reading(state.time_s, pressure, alt_m, c.temperature_degc)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from harness.dynamics.state import VehicleState
-from harness.sensors.readings import ImuReading
+from harness.sensors.readings import ImuReading, new_imu_reading
 
 
 @dataclass(slots=True)
@@ -45,4 +45,4 @@ class ImuModel:
             gyro = gyro + rng.normal(0.0, c.gyro_noise_std_radps, 3)
         if c.accel_noise_std_mps2 > 0.0:
             accel = accel + rng.normal(0.0, c.accel_noise_std_mps2, 3)
-        return ImuReading(state.time_s, gyro, accel, c.temperature_degc)
+        return new_imu_reading(state.time_s, gyro, accel, c.temperature_degc)

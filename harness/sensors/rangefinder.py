@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from harness.dynamics.state import VehicleState
-from harness.sensors.readings import RangeReading
+from harness.sensors.readings import RangeReading, new_range_reading
 
 
 @dataclass(slots=True)
@@ -24,7 +25,7 @@ class RangefinderConfig:
 
 def slant_range_m(agl_m: float, roll_rad: float, pitch_rad: float) -> float:
     """Distance along the body-down axis to a flat ground from height ``agl_m``."""
-    cos_tilt = float(np.cos(roll_rad) * np.cos(pitch_rad))
+    cos_tilt = math.cos(roll_rad) * math.cos(pitch_rad)
     return agl_m / cos_tilt if cos_tilt > 1e-3 else float("inf")
 
 
@@ -37,11 +38,11 @@ class RangefinderModel:
         c = self.config
         if not c.enabled:
             return None
-        roll, pitch = float(state.euler_rad[0]), float(state.euler_rad[1])
+        roll, pitch, _yaw = state.euler_rad.tolist()
         distance = slant_range_m(state.agl_m - c.mount_offset_down_m, roll, pitch)
         if c.noise_std_m > 0.0:
             distance += float(self._rng.normal(0.0, c.noise_std_m))
         tilted = abs(roll) > c.max_tilt_rad or abs(pitch) > c.max_tilt_rad
         valid = (not tilted) and c.min_distance_m <= distance <= c.max_distance_m
         distance = min(max(distance, c.min_distance_m), c.max_distance_m)
-        return RangeReading(state.time_s, distance, c.min_distance_m, c.max_distance_m, valid)
+        return new_range_reading(state.time_s, distance, c.min_distance_m, c.max_distance_m, valid)

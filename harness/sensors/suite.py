@@ -13,7 +13,7 @@ from harness.sensors.estimator import EstimatorConfig, EstimatorModel
 from harness.sensors.gps import GpsConfig, GpsModel
 from harness.sensors.imu import ImuConfig, ImuModel
 from harness.sensors.rangefinder import RangefinderConfig, RangefinderModel
-from harness.sensors.readings import SensorReadings
+from harness.sensors.readings import SensorReadings, new_sensor_readings
 
 
 @dataclass(slots=True)
@@ -61,11 +61,11 @@ class SensorSuite:
         self.estimator = EstimatorModel(config.estimator, rngs[4])
 
     def sample(self, state: VehicleState) -> SensorReadings:
-        return SensorReadings(
-            imu=self.imu.sample(state),
-            baro=self.baro.sample(state),
-            gps=self.gps.sample(state),
-            rangefinder=self.rangefinder.sample(state),
+        return new_sensor_readings(
+            self.imu.sample(state),
+            self.baro.sample(state),
+            self.gps.sample(state),
+            self.rangefinder.sample(state),
         )
 
     def estimate(self, truth: VehicleState) -> VehicleState:
