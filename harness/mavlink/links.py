@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import select
 import socket
 import time
 
@@ -65,6 +66,14 @@ class _UdpLink(Link):
         self.send_errors = 0
         self._recvfrom = self.sock.recvfrom
         self._sendto = self.sock.sendto
+        # poll(0) before recvfrom: an empty socket then costs ~1 us instead of a raised
+        # BlockingIOError (~4 us here), which matters in the lockstep busy-poll
+        try:
+            poller = select.poll()
+            poller.register(self.sock.fileno(), select.POLLIN)
+            self._pending = poller.poll
+        except (AttributeError, OSError):  # no poll(2) on this platform
+            self._pending = None
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -72,7 +81,10 @@ class _UdpLink(Link):
     def recv(self) -> list[bytes]:
         out = []
         recvfrom = self._recvfrom
+        pending = self._pending
         while True:
+            if pending is not None and not pending(0):
+                return out
             try:
                 data, addr = recvfrom(_RECV_SIZE)
             except (BlockingIOError, InterruptedError):
