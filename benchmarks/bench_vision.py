@@ -207,6 +207,10 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-lockstep", action="store_true", help="skip the sitl run part")
     args = ap.parse_args()
+    import os
+
+    load = os.getloadavg()
+    print(f"machine: {os.cpu_count()} cores, load average {load[0]:.1f} (timings scale with it)")
     accuracy_and_cost(args.frames, args.seed)
     if not args.no_lockstep:
         lockstep(args.sim_seconds)
