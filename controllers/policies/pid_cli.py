@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
+from dataclasses import replace
 
 from . import PolicyEntry, register
 from .pid import (
@@ -40,6 +42,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=0.0,
         metavar="M",
         help="east position to hold, local NED from the start point [m]",
+    )
+    g.add_argument(
+        "--setpoint-schedule",
+        metavar="FILE.json",
+        help='piecewise-constant setpoints over vehicle time, {"setpoints": [{"t_s": 0, '
+        '"alt_m": 2, "north_m": 0, "east_m": 0}, ...]} (what `sitl run` writes with '
+        "schedule_flag); overrides --setpoint-alt/-north/-east from each entry's t_s",
     )
     g.add_argument(
         "--setpoint-yaw-deg",
@@ -132,7 +141,54 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def build(args: argparse.Namespace) -> PidPolicy:
+class ScheduledPid:
+    """A :class:`PidPolicy` whose setpoint follows a schedule in vehicle time."""
+
+    def __init__(self, policy: PidPolicy, entries: list[dict]) -> None:
+        self.policy = policy
+        self.signal_names = policy.signal_names
+        self.entries = sorted(entries, key=lambda e: float(e["t_s"]))
+        self._index = -1
+
+    def reset(self, estimate) -> None:
+        self.policy.reset(estimate)
+
+    def close(self) -> None:
+        self.policy.close()
+
+    def step(self, est, t_s: float):
+        i = self._index
+        while i + 1 < len(self.entries) and float(self.entries[i + 1]["t_s"]) <= est.time_s + 1e-6:
+            i += 1
+        if i != self._index and i >= 0:
+            self._index = i
+            e, cfg = self.entries[i], self.policy.cfg
+            self.policy.cfg = replace(
+                cfg,
+                alt_sp_m=float(e.get("alt_m", cfg.alt_sp_m)),
+                north_sp_m=float(e.get("north_m", cfg.north_sp_m)),
+                east_sp_m=float(e.get("east_m", cfg.east_sp_m)),
+            )
+        return self.policy.step(est, t_s)
+
+
+def load_schedule(path: str) -> list[dict]:
+    try:
+        with open(path, encoding="utf-8") as f:
+            entries = json.load(f)["setpoints"]
+        for e in entries:
+            float(e["t_s"])
+            for k in ("alt_m", "north_m", "east_m"):
+                if k in e:
+                    float(e[k])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise SystemExit(f"fly pid: --setpoint-schedule {path}: {exc}") from None
+    if not entries:
+        raise SystemExit(f"fly pid: --setpoint-schedule {path}: no setpoints")
+    return entries
+
+
+def build(args: argparse.Namespace) -> PidPolicy | ScheduledPid:
     alt = AltitudeGains(
         kp=args.kp_alt,
         ki=args.ki_alt,
@@ -148,7 +204,7 @@ def build(args: argparse.Namespace) -> PidPolicy:
         max_tilt_deg=args.pid_max_tilt_deg,
     )
     yaw = None if args.setpoint_yaw_deg is None else math.radians(args.setpoint_yaw_deg)
-    return PidPolicy(
+    policy = PidPolicy(
         PidConfig(
             alt_sp_m=args.setpoint_alt,
             north_sp_m=args.setpoint_north,
@@ -161,6 +217,9 @@ def build(args: argparse.Namespace) -> PidPolicy:
             lateral=lat,
         )
     )
+    if getattr(args, "setpoint_schedule", None):
+        return ScheduledPid(policy, load_schedule(args.setpoint_schedule))
+    return policy
 
 
 ENTRY = register(
