@@ -226,3 +226,25 @@ def test_layout_on_texture_grid_and_shared_with_controllers():
     assert len(h.markers) == len(c.ids) > 100
     for m, corners in zip(h.markers, c.corners_m, strict=True):
         assert np.allclose(m.corners_m(), corners)
+
+
+def test_runner_wires_the_camera_for_vision_scenarios(tmp_path):
+    from harness.runner.launcher import add_camera_stream
+    from harness.scenario import load_scenario
+
+    text = (
+        '[scenario]\nname = "v"\nduration_s = 5\n[controller]\ncommand = "fly pid {extra}"\n'
+        "[[setpoints]]\nt_s = 0\nalt_m = 1\n"
+    )
+    plain = tmp_path / "plain.toml"
+    plain.write_text(text.format(extra=""))
+    ctl, veh = ["fly"], ["sitl"]
+    assert add_camera_stream(load_scenario(plain), ctl, veh, avoid_port=1) is None
+    assert ctl == ["fly"] and veh == ["sitl"]
+    vis = tmp_path / "vis.toml"
+    vis.write_text(text.format(extra="--state-source vision"))
+    (tmp_path / "vis.camera.toml").write_text("[camera]\nnoise_std = 1.0\n")
+    port = add_camera_stream(load_scenario(vis), ctl, veh, avoid_port=1)
+    assert ctl[-2:] == ["--camera", f"udpin://127.0.0.1:{port}"]
+    assert veh[1:] == ["--camera-out", f"udpout://127.0.0.1:{port}",
+                       "--camera-config", str(tmp_path / "vis.camera.toml")]  # fmt: skip
