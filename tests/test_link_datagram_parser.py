@@ -101,3 +101,38 @@ def test_wanted_skips_decoding_but_checks_crc():
     bad[len(frames[0]) + 12] ^= 0xFF  # corrupt ATTITUDE: reported as bad data, not skipped
     got = fast.parse(bytes(bad))
     assert [m.get_type() for m in got] == ["BAD_DATA", "LOCAL_POSITION_NED", "HIGHRES_IMU"]
+
+
+class _Capture:
+    def __init__(self, signing_key: bytes | None = None) -> None:
+        self.mav = _mav(255, 191)
+        self.mav.file = self  # pymavlink's own send writes through mav.file
+        self.sent: list[bytes] = []
+        if signing_key is not None:
+            self.mav.signing.secret_key = signing_key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.timestamp = 1
+
+    def write(self, buf) -> None:
+        self.sent.append(bytes(buf))
+
+
+def test_setpoint_framer_sends_pymavlink_bytes():
+    from controllers.link.connection import SetpointFramer
+
+    cases = [
+        (1234, 1, 1, 0x07, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0),
+        (99999, 1, 1, 0x07, (0.99, 0.01, -0.02, 0.1), 0.0, 0.0, 0.0, 0.63),
+        (0, 0, 0, 0, (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0),  # all zero: 1-byte payload
+    ]
+    for key in (None, b"k" * 32):
+        ref, fast = _Capture(key), _Capture(key)
+        framer = SetpointFramer(fast)
+        for _ in range(300):  # sequence numbers wrap
+            for c in cases:
+                ref.mav.set_attitude_target_send(*c)
+                framer.send(*c)
+        assert fast.sent == ref.sent
+        assert (fast.mav.seq, fast.mav.total_packets_sent, fast.mav.total_bytes_sent) == (
+            ref.mav.seq, ref.mav.total_packets_sent, ref.mav.total_bytes_sent
+        )  # fmt: skip

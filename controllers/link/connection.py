@@ -222,3 +222,70 @@ class DatagramParser:
             if rest:
                 out.extend(rest)
         return out
+
+
+class SetpointFramer:
+    """SET_ATTITUDE_TARGET framed straight from its fields: the bytes, sequence numbers and
+    counters of pymavlink's ``set_attitude_target_send`` without building a message object
+    (~3x cheaper). Signed links and links with a send callback use pymavlink itself.
+    """
+
+    def __init__(self, conn) -> None:
+        self.conn = conn
+        cls = mavlink.MAVLink_set_attitude_target_message
+        self._pack = cls.unpacker.pack
+        n_values = len(cls.unpacker.unpack(bytes(cls.unpacker.size)))
+        self._pad = (0.0,) * (n_values - 12)  # extension fields this dialect has (thrust_body)
+        self._tail = bytes([cls.crc_extra])
+        self._id_bytes = bytes((cls.id & 0xFF, (cls.id >> 8) & 0xFF, cls.id >> 16))
+        self._v2 = mavlink.WIRE_PROTOCOL_VERSION == "2.0"
+
+    def send(
+        self,
+        time_boot_ms: int,
+        target_system: int,
+        target_component: int,
+        type_mask: int,
+        q,
+        body_roll_rate: float,
+        body_pitch_rate: float,
+        body_yaw_rate: float,
+        thrust: float,
+    ) -> None:
+        conn = self.conn
+        mav = conn.mav
+        if mav.signing.sign_outgoing or mav.send_callback is not None or not self._v2:
+            mav.set_attitude_target_send(
+                time_boot_ms, target_system, target_component, type_mask, q, body_roll_rate,
+                body_pitch_rate, body_yaw_rate, thrust,
+            )  # fmt: skip
+            return
+        payload = (
+            self._pack(
+                time_boot_ms,
+                q[0],
+                q[1],
+                q[2],
+                q[3],
+                body_roll_rate,
+                body_pitch_rate,
+                body_yaw_rate,
+                thrust,
+                target_system,
+                target_component,
+                type_mask,
+                *self._pad,
+            ).rstrip(b"\x00")
+            or b"\x00"
+        )  # fmt: skip  (MAVLink 2 payload truncation, >= 1 byte)
+        body = (
+            bytes((0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent))
+            + self._id_bytes
+            + payload
+        )
+        crc = _crc16(body[1:] + self._tail)
+        buf = body + bytes((crc & 0xFF, crc >> 8))
+        conn.write(buf)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(buf)

@@ -47,6 +47,7 @@ from .connection import (
     DEFAULT_SOURCE_SYSTEM,
     DatagramParser,
     LinkOpenError,
+    SetpointFramer,
     mavlink,
     open_connection,
 )
@@ -116,6 +117,8 @@ class Session:
         self.phase = Phase.CONNECTING
         self.conn = None
         self._parse = None  # set with the connection: DatagramParser.parse or parse_buffer
+        self._pending = None  # UDP: poll(0) of the socket (is another datagram waiting?)
+        self._setpoint: SetpointFramer | None = None
         self.flavor: AutopilotFlavor | None = None
         self.cmds: CommandManager | None = None
         self.target_system = 0
@@ -222,6 +225,11 @@ class Session:
         # UDP: whole datagrams, decoded without pymavlink's byte-wise state machine
         udp = self.link.scheme in ("udpin", "udpout")
         self._parse = DatagramParser(self.conn.mav).parse if udp else self.conn.mav.parse_buffer
+        if udp and hasattr(select, "poll"):
+            poller = select.poll()
+            poller.register(self.conn.fd, select.POLLIN)
+            self._pending = poller.poll
+        self._setpoint = SetpointFramer(self.conn)
         columns = (
             ["t_s", "time_boot_ms", "phase", "armed", "mode", *Estimate.FIELDS,
              "cmd_roll_rad", "cmd_pitch_rad", "cmd_yaw_rad", "cmd_thrust_norm",
@@ -261,6 +269,7 @@ class Session:
         if not ready:
             return
         parse = self._parse or conn.mav.parse_buffer
+        pending = self._pending
         while True:
             data = conn.recv()
             if not data:
@@ -268,6 +277,8 @@ class Session:
             msgs = parse(data)
             if msgs:
                 yield from msgs
+            if pending is not None and not pending(0):
+                return  # drained (an empty recv would cost a raised EAGAIN)
 
     def _send_own_heartbeat(self) -> None:
         self.conn.mav.heartbeat_send(
@@ -494,7 +505,8 @@ class Session:
 
     def _send_setpoint(self, time_boot_ms: int, cmd: AttitudeThrust) -> None:
         q = euler_to_quat(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad)
-        self.conn.mav.set_attitude_target_send(
+        send = self._setpoint.send if self._setpoint else self.conn.mav.set_attitude_target_send
+        send(
             time_boot_ms,
             self.target_system,
             self.target_component,
