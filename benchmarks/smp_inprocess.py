@@ -53,6 +53,10 @@ def _estimate(t: float, est_state, readings, landed: int) -> Estimate:
     )  # fmt: skip
 
 
+PAUSES = ((590.0, 3.0), (620.0, 3.0), (650.0, 3.0))
+"""controller_pause windows of scenarios/hover_bootstrap.toml (the vehicle holds the command)."""
+
+
 def fly(cfg: SmpConfig, seed: int, duration_s: float, noise_free: bool = False) -> dict:
     """One run; returns per-tick arrays (t, agl, thrust, phase, |W|) and the crash flag."""
     fdm = QuadrotorFdm(FdmConfig())
@@ -77,12 +81,14 @@ def fly(cfg: SmpConfig, seed: int, duration_s: float, noise_free: bool = False) 
         readings = suite.sample(st)
         est = _estimate(st.time_s, suite.estimate(st), readings, 1 if st.on_ground else 2)
         att, sig = policy.step(est, st.time_s)
+        out["t"][k], out["agl"][k], out["thrust"][k] = st.time_s, st.agl_m, att.thrust_norm
+        out["phase"][k], out["w"][k] = sig["smp_phase"], sig["w_out_norm"]
+        if any(t0 <= st.time_s < t0 + d for t0, d in PAUSES):
+            continue  # controller_pause: the vehicle ignores the new setpoint
         cmd = InnerLoopCommand(
             roll_rad=att.roll_rad, pitch_rad=att.pitch_rad, yaw_rad=att.yaw_rad,
             thrust_norm=att.thrust_norm, yaw_mode=YawMode.ANGLE,
         )  # fmt: skip
-        out["t"][k], out["agl"][k], out["thrust"][k] = st.time_s, st.agl_m, att.thrust_norm
-        out["phase"][k], out["w"][k] = sig["smp_phase"], sig["w_out_norm"]
     out["crashed_at"] = crashed_at
     out["delay"] = policy.delay_steps
     return out
@@ -99,9 +105,13 @@ def judge(run: dict, cfg: SmpConfig, test_from_s: float, rmse_max: float) -> dic
         takeoff = float(t[int(np.argmax(above))])
     m = valid & (t >= test_from_s)
     rmse = float(np.sqrt(np.mean((agl[m] - cfg.alt_sp_m) ** 2))) if m.any() else math.nan
+    pre = valid & (t >= test_from_s) & (t < PAUSES[0][0])
+    rmse_pre = float(np.sqrt(np.mean((agl[pre] - cfg.alt_sp_m) ** 2))) if pre.any() else math.nan
+    err_max = float(np.max(np.abs(agl[m] - cfg.alt_sp_m))) if m.any() else math.nan
     passed = run["crashed_at"] is None and rmse < rmse_max and takeoff is not None
     return {
-        "passed": bool(passed), "rmse": rmse, "takeoff_s": takeoff,
+        "passed": bool(passed), "rmse": rmse, "rmse_pre_halt": rmse_pre, "err_max": err_max,
+        "takeoff_s": takeoff,
         "crashed_at": run["crashed_at"], "delay": run["delay"],
         "w_end": float(run["w"][valid][-1]) if valid.any() else math.nan,
     }  # fmt: skip
@@ -145,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
             else (type(cur)(v) if cur is not None else float(v))
         )
         cfg = replace(cfg, **{k: val})
-    test_from = 8.3 + 5 + a.learn_s + 10
+    test_from = 0.2 + 5 + 8.33 + a.learn_s
     jobs = [(cfg, s, a.duration, test_from, a.rmse_max, a.noise_free) for s in _seeds(a.seeds)]
     with ProcessPoolExecutor(a.workers) as ex:
         results = list(ex.map(_one, jobs))

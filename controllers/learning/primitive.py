@@ -131,6 +131,7 @@ def hover_config(
     sigma: float | None = None,
     anneal_steps: float | None = None,
     input_scales: tuple[float, float, float] | None = None,
+    tau: float = 0.1,
     **schedule: object,
 ) -> PrimitiveConfig:
     """The vertical-axis (hover) primitive: inputs (p [m], v [m/s], a [m/s^2], up positive),
@@ -150,7 +151,7 @@ def hover_config(
     from .config import HebbianConfig, ReservoirConfig, ScheduleConfig
 
     return PrimitiveConfig(
-        reservoir=ReservoirConfig(n_units=n_units, n_inputs=3, n_outputs=1),
+        reservoir=ReservoirConfig(n_units=n_units, n_inputs=3, n_outputs=1, tau=tau),
         hebbian=HebbianConfig(
             eta=(2e-4 * 100.0 / n_units) if eta is None else eta,
             exploration_sigma=0.15 if sigma is None else sigma,

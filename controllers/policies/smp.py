@@ -66,6 +66,8 @@ class SmpConfig:
     """Divisors of (p [m], v [m/s], a [m/s^2]). 3 m for p keeps the units unsaturated up to
     ~6 m, so states above and below the setpoint stay distinguishable; ``None``:
     :func:`hover_config`'s point-mass default (0.3, 1, 5)."""
+    tau: float = 0.1
+    """Reservoir leak rate (a prior of the method)."""
     anneal_steps: float | None = None
     """Annealing time constant [steps]; ``None``: :func:`hover_config`'s default."""
     halts: tuple[tuple[float, float], ...] = ()
@@ -124,7 +126,7 @@ class SmpPolicy:
             n_units=c.n_units, delay_steps=delay_steps, thrust_offset=c.thrust_offset,
             annealed=c.annealed, eta=1e-3 * 100.0 / c.n_units if c.eta is None else c.eta,
             sigma=c.sigma, anneal_steps=c.anneal_steps,
-            input_scales=c.input_scales,
+            input_scales=c.input_scales, tau=c.tau,
             washout_steps=c.washout_steps, learning_s=c.learning_s, testing_s=c.testing_s,
         )  # fmt: skip
         cfg = replace(cfg, output_max=(min(1.0, c.thrust_max),))
@@ -256,6 +258,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="P,V,A",
         help="divisors of the reservoir inputs (p [m], v [m/s], a [m/s^2])",
     )
+    g.add_argument("--tau", type=float, default=d.tau, help="reservoir leak rate tau (prior)")
     g.add_argument(
         "--anneal-steps",
         type=float,
@@ -328,6 +331,7 @@ def build(args: argparse.Namespace) -> SmpPolicy:
             sigma=args.sigma,
             input_scales=scales,  # type: ignore[arg-type]
             anneal_steps=args.anneal_steps,
+            tau=args.tau,
             halts=_halts(args.halt),
             states_path=states,
             thrust_max=getattr(args, "max_thrust", 1.0),
