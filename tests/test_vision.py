@@ -224,3 +224,15 @@ def test_state_source_gates_arming_and_reports_lost_fix(rig):
         if k == 60:
             assert src.problem(t) is None
     assert "no marker fix" in src.problem(t)
+
+
+def test_fly_cli_state_source_usage_errors(capsys, tmp_path):
+    from controllers.cli import main
+
+    assert main(["pid", "--state-source", "vision"]) == 2
+    assert "--camera" in capsys.readouterr().err
+    assert main(["pid", "--camera", "udpin://127.0.0.1:0"]) == 2
+    assert "--state-source vision" in capsys.readouterr().err
+    video = tmp_path / "v.avi"
+    assert main(["pid", "--state-source", "vision", "--camera", str(video)]) == 2
+    assert "--camera-intrinsics" in capsys.readouterr().err
