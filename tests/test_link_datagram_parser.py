@@ -136,3 +136,36 @@ def test_setpoint_framer_sends_pymavlink_bytes():
         assert (fast.mav.seq, fast.mav.total_packets_sent, fast.mav.total_bytes_sent) == (
             ref.mav.seq, ref.mav.total_packets_sent, ref.mav.total_bytes_sent
         )  # fmt: skip
+
+
+def test_harness_decode_datagram_matches_pymavlink():
+    """The vehicle's copy of the decoder (harness.mavlink.wire), on the common dialect."""
+    from pymavlink.dialects.v20 import common
+
+    from harness.mavlink.wire import decode_datagram
+
+    tx = common.MAVLink(None, srcSystem=255, srcComponent=190)
+    frames = [
+        bytes(tx.set_attitude_target_encode(1234, 1, 1, 7, [1.0, 0, 0, 0], 0, 0, 0, 0.6).pack(tx)),
+        bytes(tx.command_long_encode(1, 1, 400, 0, 1.0, 0, 0, 0, 0, 0, 0).pack(tx)),
+        bytes(tx.param_set_encode(1, 1, b"COM_OF_LOSS_T", 2.0, 9).pack(tx)),
+        bytes(tx.heartbeat_encode(6, 8, 0, 0, 4, 3).pack(tx)),
+    ]
+    burst = b"".join(frames)
+    bad = bytearray(burst)
+    bad[len(frames[0]) + 12] ^= 0xFF
+    rng = random.Random(2)
+    noise = [bytes(rng.randrange(256) for _ in range(rng.randrange(1, 60))) for _ in range(30)]
+    ref = common.MAVLink(None, srcSystem=1, srcComponent=1)
+    fast = common.MAVLink(None, srcSystem=1, srcComponent=1)
+    ref.robust_parsing = fast.robust_parsing = True
+    for d in [burst, *frames, bytes(bad), burst[:-3], *noise, frames[0] + noise[0] + frames[1]]:
+        want = ref.parse_buffer(d) or []
+        got = decode_datagram(fast, d)
+        assert len(got) == len(want)
+        for a, b in zip(got, want, strict=True):
+            _same(a, b)
+        # the vehicle drops a truncated rest per datagram: start both from an empty buffer
+        for m in (ref, fast):
+            m.buf, m.buf_index = bytearray(), 0
+            m.expected_length = common.HEADER_LEN_V1 + 2

@@ -57,7 +57,7 @@ from harness.mavlink import telemetry as tm
 from harness.mavlink.links import Link
 from harness.mavlink.telemetry import StreamScheduler, TelemetryEncoder
 from harness.mavlink.urls import DEFAULT_LINK_URLS, open_link
-from harness.mavlink.wire import Framer, signing_timestamp_now
+from harness.mavlink.wire import Framer, decode_datagram, signing_timestamp_now
 from harness.sensors.readings import SensorReadings
 
 log = logging.getLogger(__name__)
@@ -238,7 +238,10 @@ class VehicleServer:
         st = self.stats
         st["rx_bytes"] += len(chunk)
         try:
-            msgs = parser.parse_buffer(chunk)
+            if link.kind in ("udpin", "udpout"):  # whole datagrams: the fast decoder
+                msgs = decode_datagram(parser, chunk)
+            else:
+                msgs = parser.parse_buffer(chunk)
         except Exception:  # pymavlink should not raise with robust_parsing; never trust it
             st["parser_errors"] += 1
             idx = self._parsers.index(parser)
