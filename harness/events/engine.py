@@ -13,14 +13,17 @@ not change the noise of another and the vehicle's sensor noise stays as it was.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import time
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from harness.autopilot.modes import FlightMode
+from harness.clock import ClockMode
 from harness.dynamics.state import InnerLoopCommand, VehicleState
 from harness.events.channels import CHANNELS, GROUPS, channels_of_source
 from harness.events.faults import FAULTS, Bias, Delay, Dropout, Noise, Stuck
@@ -385,6 +388,8 @@ class EventEngine:
         self._runtime: dict[tuple[int, int], list[Injection]] = {}
         self._runtime_count = 0
         self.tick_s = 1.0 / 36.0
+        self._latency: list[tuple[float, float]] | None = None
+        self._t_burst = 0.0
 
     def _rng(self, *key: int) -> np.random.Generator:
         return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(SPAWN_KEY, *key)))
@@ -409,6 +414,8 @@ class EventEngine:
         self._timeline.sort(key=lambda x: (x[0], -x[1], x[3].index))
         vehicle.commander.failure_injection_handler = self.inject_failure
         self._wire_sim_params()
+        lockstep = vehicle.config.clock.mode is ClockMode.LOCKSTEP
+        self._latency = [] if lockstep and vehicle.config.truth_csv is not None else None
 
     def on_tick_start(self, now_s: float, truth: VehicleState) -> None:
         for inj in [i for i in self.active if i.one_tick]:
@@ -443,13 +450,15 @@ class EventEngine:
         return estimate
 
     def before_publish(self, now_s: float, truth: VehicleState, estimate: VehicleState) -> None:
-        pass
+        self._t_burst = time.perf_counter()
 
     def filter_command(self, now_s: float, command: InnerLoopCommand) -> InnerLoopCommand:
         for inj in self.active:
             if inj.uses_command:
                 command = inj.command(now_s, command)
         self.last_command = command
+        if self._latency is not None:
+            self._latency.append((now_s, (time.perf_counter() - self._t_burst) * 1e3))
         if self._marks:
             truth = self.vehicle.truth if self.vehicle is not None else None
             if truth is not None:
@@ -459,7 +468,16 @@ class EventEngine:
         return command
 
     def close(self) -> None:
-        pass
+        """Write ``step_latency.csv`` beside truth.csv (lockstep runs): wall ms from each burst
+        to the command of that tick, i.e. the controller's answer time plus the round trip."""
+        rows, self._latency = self._latency, None
+        truth_csv = self.vehicle.config.truth_csv if self.vehicle is not None else None
+        if not rows or truth_csv is None:
+            return
+        lines = ["time_s,step_latency_ms\n"]
+        lines += [f"{t!r},{ms:.4f}\n" for t, ms in rows[1:]]  # tick 0 waited for the start
+        with contextlib.suppress(OSError):
+            truth_csv.with_name("step_latency.csv").write_text("".join(lines))
 
     # -- shared physical state ----------------------------------------------------------------
     def apply_forces(self) -> None:

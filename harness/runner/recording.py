@@ -56,12 +56,20 @@ def load_run_data(scenario: Scenario, paths: RunPaths) -> RunData:
             controller = read_csv_columns(paths.controller_csv)
         except (OSError, UnicodeDecodeError):
             controller = None
+    latency = None
+    latency_csv = paths.truth_csv.with_name("step_latency.csv")
+    if latency_csv.is_file():
+        try:
+            latency = read_csv_columns(latency_csv)
+        except (OSError, UnicodeDecodeError):
+            latency = None
     return RunData(
         truth,
         scenario.metric_setpoints,
         scenario.duration_s,
         controller,
         alt_reference=scenario.alt_reference,
+        vehicle_latency=latency,
     )
 
 

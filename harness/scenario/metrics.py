@@ -158,6 +158,10 @@ class RunData:
     #: what setpoint altitudes mean: "agl" = height of the CG above ground (truth ``agl_m``, what
     #: ``fly pid --setpoint-alt`` holds), "origin" = up from the start point (truth ``alt_m``)
     alt_reference: str = "agl"
+    #: ``step_latency.csv`` written by the vehicle (``time_s``, ``step_latency_ms``): wall time
+    #: from each telemetry burst to the controller's answer, a fallback for controllers that do
+    #: not log their own step latency
+    vehicle_latency: dict[str, np.ndarray] | None = None
 
     @classmethod
     def from_files(
@@ -395,6 +399,11 @@ LATENCY_US_COLUMNS = ("step_latency_us", "step_time_us", "compute_us")
 
 def _controller_latency(data: RunData, window: tuple[float, float], stat: str) -> float:
     log = data.controller
+    has_own = log is not None and any(
+        n in log and log[n].dtype.kind == "f" for n in (*LATENCY_COLUMNS, *LATENCY_US_COLUMNS)
+    )
+    if not has_own and data.vehicle_latency:
+        log = data.vehicle_latency
     if not log:
         raise MissingData("no controller log")
     col = None
@@ -510,7 +519,8 @@ METRICS: dict[str, MetricSpec] = {
             "controller_step_latency_ms",
             "float",
             "ms",
-            "controller step latency from its log (stat: mean, p95, max)",
+            "controller step latency from its log, else the vehicle's step_latency.csv "
+            "(stat: mean, p95, max)",
             _controller_latency,
             {"stat": ParamSpec("choice", "max", choices=("mean", "p95", "max"))},
         ),
