@@ -236,3 +236,19 @@ def test_fly_cli_state_source_usage_errors(capsys, tmp_path):
     video = tmp_path / "v.avi"
     assert main(["pid", "--state-source", "vision", "--camera", str(video)]) == 2
     assert "--camera-intrinsics" in capsys.readouterr().err
+
+
+def test_vision_package_never_imports_harness():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "import sys, controllers.vision.options, controllers.vision.state_source, "
+        "controllers.vision.sources, controllers.vision.estimator, controllers.vision.layout;"
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('harness', 'aircraft')];"
+        "assert not bad, bad"
+    )
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
