@@ -25,7 +25,7 @@ import numpy as np
 from harness.autopilot.modes import FlightMode
 from harness.clock import ClockMode
 from harness.dynamics.state import InnerLoopCommand, VehicleState
-from harness.events.channels import CHANNELS, GROUPS, channels_of_source
+from harness.events.channels import CHANNELS, GROUPS
 from harness.events.faults import FAULTS, Bias, Delay, Dropout, Noise, Stuck
 from harness.events.link import FaultyLink
 from harness.scenario.schema import Event
@@ -52,7 +52,7 @@ SENSOR_UNITS = {
     UNIT_GYRO: ("gyro", [f"imu.gyro_{a}" for a in "xyz"], 0.5, 0.3),
     UNIT_ACCEL: ("accel", [f"imu.accel_{a}" for a in "xyz"], 5.0, 3.0),
     UNIT_BARO: ("baro", ["baro.alt"], 10.0, 20.0),
-    UNIT_GPS: ("gps", channels_of_source("gps"), 20.0, 50.0),
+    UNIT_GPS: ("gps", ["gps.north", "gps.east", "gps.alt"], 20.0, 50.0),
     UNIT_DISTANCE_SENSOR: ("distance_sensor", ["rangefinder.distance"], 3.0, 2.0),
 }  # unit -> (name, channels, garbage noise std, wrong bias)
 
