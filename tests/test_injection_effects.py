@@ -368,3 +368,28 @@ def test_sim_parameters_set_wind_motors_payload(tmp_path):
     v.params.set("SIM_ENGINE_FAIL", 0)
     assert v.fdm.get_property("atmosphere/wind-east-fps") == 0.0
     assert v.fdm.get_property("fcs/smp/motor-gain-2") == pytest.approx(1.0)
+
+
+def test_an_interval_restores_what_a_lasting_event_set(tmp_path):
+    _, _, v = fly(tmp_path, """
+[[events]]
+t_s = 1.0
+type = "wind"
+params = { speed_mps = 2.0, from_deg = 90.0 }
+[[events]]
+t_s = 2.0
+duration_s = 1.0
+type = "wind"
+params = { speed_mps = 8.0 }
+[[events]]
+t_s = 1.0
+type = "motor_fault"
+params = { motor = 3, thrust_scale = 0.5 }
+[[events]]
+t_s = 2.0
+duration_s = 1.0
+type = "motor_fault"
+params = { motor = 3, thrust_scale = 0.0 }
+""", 4.0)  # fmt: skip
+    assert v.fdm.get_property("atmosphere/wind-east-fps") == pytest.approx(-2.0 / 0.3048)
+    assert v.fdm.get_property("fcs/smp/motor-gain-3") == pytest.approx(0.5)

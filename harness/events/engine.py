@@ -147,11 +147,12 @@ class Wind(Injection):
     def start(self, now_s):
         to = math.radians(self.p["from_deg"] + 180.0)
         s = self.p["speed_mps"]
+        self.prev = self.engine.event_wind
         self.engine.event_wind = np.array([s * math.cos(to), s * math.sin(to), self.p["down_mps"]])
         self.engine.apply_wind()
 
-    def end(self, now_s):
-        self.engine.event_wind = np.zeros(3)
+    def end(self, now_s):  # back to what blew before (e.g. an earlier, lasting wind event)
+        self.engine.event_wind = self.prev
         self.engine.apply_wind()
 
 
@@ -198,21 +199,24 @@ class Gust(Injection):
 
 class Payload(Injection):
     def start(self, now_s):
+        self.prev = self.engine.event_payload_kg
         self.engine.event_payload_kg = self.p["mass_kg"]
         self.engine.apply_payload()
 
     def end(self, now_s):
-        self.engine.event_payload_kg = 0.0
+        self.engine.event_payload_kg = self.prev
         self.engine.apply_payload()
 
 
 class MotorFault(Injection):
     def start(self, now_s):
-        self.engine.event_motor_gain[self.p["motor"] - 1] = self.p["thrust_scale"]
+        i = self.p["motor"] - 1
+        self.prev = self.engine.event_motor_gain[i]
+        self.engine.event_motor_gain[i] = self.p["thrust_scale"]
         self.engine.apply_motors()
 
     def end(self, now_s):
-        self.engine.event_motor_gain[self.p["motor"] - 1] = 1.0
+        self.engine.event_motor_gain[self.p["motor"] - 1] = self.prev
         self.engine.apply_motors()
 
 
