@@ -1,6 +1,7 @@
 """Vision in the loop: estimate error vs truth by height, cost per frame, effect on lockstep speed.
 
     python benchmarks/bench_vision.py [--frames 40] [--sim-seconds 20] [--no-lockstep]
+                                      [--flight-heights 0.5,2,5]
 
 1. Accuracy (in this process): frames rendered by the simulator's camera (default effects:
    noise 2 DN, motion blur) at random poses (tilt ~3 deg, any heading, lateral within +-1.5 m;
@@ -11,6 +12,7 @@
    encoding, estimator detection and pose solve.
 3. Lockstep real-time factor: ``sitl run`` of a PID hover (``--sim-seconds``) with the
    autopilot's state, with vision at 30 Hz and with vision at 15 Hz, side by side.
+4. Optionally (``--flight-heights``): PID hovers on vision at those heights, in-flight errors.
 """
 
 from __future__ import annotations
@@ -124,7 +126,7 @@ clock = "lockstep"
 command = "{command}"
 [[setpoints]]
 t_s = 0.0
-alt_m = 2.0
+alt_m = {alt}
 [[criteria]]
 expr = "not crashed"
 [[criteria]]
@@ -132,10 +134,12 @@ expr = "rmse_alt_m < 0.1 over [{settle}, {duration}]"
 """
 
 
-def sitl_run(tmp: Path, name: str, command: str, duration: float, camera: str = "") -> dict:
+def sitl_run(
+    tmp: Path, name: str, command: str, duration: float, camera: str = "", alt: float = 2.0
+) -> dict:
     scen = tmp / f"{name}.toml"
     scen.write_text(
-        SCENARIO.format(name=name, duration=duration, command=command, settle=duration / 2)
+        SCENARIO.format(name=name, duration=duration, command=command, settle=duration / 2, alt=alt)
     )
     if camera:
         (tmp / f"{name}.camera.toml").write_text(camera)
@@ -184,6 +188,21 @@ def lockstep(sim_seconds: float) -> None:
                 _print_flight_errors(vis, sim_seconds / 2)
 
 
+def flights(heights: list[float], sim_seconds: float) -> None:
+    print(f"4. in flight: PID hover on vision only, {sim_seconds:g} s sim per height")
+    with tempfile.TemporaryDirectory(prefix="bench_vision_h_") as d:
+        for h in heights:
+            name = f"hover_{h:g}m".replace(".", "_")
+            cmd = f"fly pid --setpoint-alt {h:g} --state-source vision"
+            r = sitl_run(Path(d), name, cmd, sim_seconds, alt=h)
+            s = r["s"]
+            verdict = "passed" if s.get("passed") else f"FAILED (exit {r['exit']})"
+            print(f"   {h:4.1f} m: {verdict}")
+            vis = Path(d) / f"out_{name}" / "controller.vision.csv"
+            if vis.exists():
+                _print_flight_errors(vis, sim_seconds / 2)
+
+
 def _print_flight_errors(path: Path, after_s: float) -> None:
     import csv
 
@@ -206,6 +225,12 @@ def main() -> int:
     ap.add_argument("--sim-seconds", type=float, default=20.0, help="lockstep runs' sim time")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-lockstep", action="store_true", help="skip the sitl run part")
+    ap.add_argument(
+        "--flight-heights",
+        default="",
+        metavar="H1,H2,...",
+        help="also hover on vision at these heights [m] and report the in-flight errors",
+    )
     args = ap.parse_args()
     import os
 
@@ -214,6 +239,8 @@ def main() -> int:
     accuracy_and_cost(args.frames, args.seed)
     if not args.no_lockstep:
         lockstep(args.sim_seconds)
+    if args.flight_heights:
+        flights([float(h) for h in args.flight_heights.split(",")], max(args.sim_seconds, 20.0))
     return 0
 
 
