@@ -422,9 +422,10 @@ class EventEngine:
         self._latency = [] if lockstep and vehicle.config.truth_csv is not None else None
 
     def on_tick_start(self, now_s: float, truth: VehicleState) -> None:
-        for inj in [i for i in self.active if i.one_tick]:
-            inj.end(now_s)
-            self.active.remove(inj)
+        if self.active:
+            for inj in [i for i in self.active if i.one_tick]:
+                inj.end(now_s)
+                self.active.remove(inj)
         tl = self._timeline
         while tl and tl[0][0] <= now_s + 1e-9:
             _, _, phase, event, inj = tl.pop(0)
@@ -442,12 +443,16 @@ class EventEngine:
                 self._marks.append(f"{event.label}:end")
 
     def filter_readings(self, now_s: float, readings: SensorReadings) -> SensorReadings:
+        if not self.active:
+            return readings
         for inj in self.active:
             if inj.uses_readings:
                 readings = inj.readings(now_s, readings)
         return readings
 
     def filter_estimate(self, now_s: float, estimate: VehicleState) -> VehicleState:
+        if not self.active:
+            return estimate
         for inj in self.active:
             if inj.uses_estimate:
                 estimate = inj.estimate(now_s, estimate)
