@@ -35,6 +35,7 @@ import signal
 import sys
 import time
 import traceback
+from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -119,6 +120,7 @@ class Session:
         self._parse = None  # set with the connection: DatagramParser.parse or parse_buffer
         self._pending = None  # UDP: poll(0) of the socket (is another datagram waiting?)
         self._setpoint: SetpointFramer | None = None
+        self._backlog: deque = deque()  # parsed, not yet dispatched (see _read)
         self.flavor: AutopilotFlavor | None = None
         self.cmds: CommandManager | None = None
         self.target_system = 0
@@ -260,7 +262,17 @@ class Session:
 
     # ------------------------------------------------------------------ receive
     def _read(self, timeout_wall_s: float):
-        """Wait up to ``timeout_wall_s`` for input; yield every parsed message."""
+        """Wait up to ``timeout_wall_s`` for input; yield every parsed message.
+
+        Messages a caller did not consume (it stopped iterating, e.g. on the first HEARTBEAT)
+        stay in a backlog that the next call yields first: the rest of that datagram (the first
+        LOCAL_POSITION_NED) is not lost, so the first step does not wait for a re-sent burst.
+        """
+        backlog = self._backlog
+        if backlog:
+            while backlog:
+                yield backlog.popleft()
+            return
         conn = self.conn
         try:
             ready, _, _ = select.select([conn.fd], [], [], timeout_wall_s)
@@ -276,7 +288,9 @@ class Session:
                 return
             msgs = parse(data)
             if msgs:
-                yield from msgs
+                backlog.extend(msgs)
+                while backlog:
+                    yield backlog.popleft()
             if pending is not None and not pending(0):
                 return  # drained (an empty recv would cost a raised EAGAIN)
 
