@@ -57,7 +57,7 @@ class SmpConfig:
     """``None``: keep testing until the flight ends."""
     annealed: bool = True
     eta: float | None = None
-    """eta_0; ``None``: 1e-3 x 100 / N (tuned on the JSBSim quadrotor, docs/learning.md)."""
+    """eta_0; ``None``: 4e-4 x 100 / N (tuned on the JSBSim quadrotor, docs/learning.md)."""
     sigma: float | None = 0.03
     """Exploration sigma on thrust (the exploration-amplitude prior). 0.03: the quadrotor's
     thrust gain is ~45 m/s^2 per unit of command, so this is ~1.3 m/s^2 of exploration;
@@ -66,8 +66,9 @@ class SmpConfig:
     """Divisors of (p [m], v [m/s], a [m/s^2]). 3 m for p keeps the units unsaturated up to
     ~6 m, so states above and below the setpoint stay distinguishable; ``None``:
     :func:`hover_config`'s point-mass default (0.3, 1, 5)."""
-    tau: float = 0.1
-    """Reservoir leak rate (a prior of the method)."""
+    tau: float = 0.05
+    """Reservoir leak rate (a prior of the method): 0.05 = 0.55 s at 36 Hz; fewer crashes on
+    the first climb than 0.1, and 0.3 crashes most seeds (docs/learning.md)."""
     anneal_steps: float | None = None
     """Annealing time constant [steps]; ``None``: :func:`hover_config`'s default."""
     halts: tuple[tuple[float, float], ...] = ()
@@ -124,7 +125,7 @@ class SmpPolicy:
         c = self.cfg
         cfg = hover_config(
             n_units=c.n_units, delay_steps=delay_steps, thrust_offset=c.thrust_offset,
-            annealed=c.annealed, eta=1e-3 * 100.0 / c.n_units if c.eta is None else c.eta,
+            annealed=c.annealed, eta=4e-4 * 100.0 / c.n_units if c.eta is None else c.eta,
             sigma=c.sigma, anneal_steps=c.anneal_steps,
             input_scales=c.input_scales, tau=c.tau,
             washout_steps=c.washout_steps, learning_s=c.learning_s, testing_s=c.testing_s,
@@ -249,7 +250,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="no eta annealing (the paper's constant learning rate)",
     )
     g.add_argument(
-        "--eta", type=float, default=None, help="EH learning rate eta_0 (default 1e-3 x 100/N)"
+        "--eta", type=float, default=None, help="EH learning rate eta_0 (default 4e-4 x 100/N)"
     )
     g.add_argument("--sigma", type=float, default=d.sigma, help="exploration noise sigma on thrust")
     g.add_argument(
