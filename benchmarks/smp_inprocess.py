@@ -57,14 +57,21 @@ PAUSES = ((590.0, 3.0), (620.0, 3.0), (650.0, 3.0))
 """controller_pause windows of scenarios/hover_bootstrap.toml (the vehicle holds the command)."""
 
 
-def fly(cfg: SmpConfig, seed: int, duration_s: float, noise_free: bool = False) -> dict:
+def fly(
+    cfg: SmpConfig,
+    seed: int,
+    duration_s: float,
+    noise_free: bool = False,
+    policy: SmpPolicy | None = None,
+    pauses: tuple[tuple[float, float], ...] = PAUSES,
+) -> dict:
     """One run; returns per-tick arrays (t, agl, thrust, phase, |W|) and the crash flag."""
     fdm = QuadrotorFdm(FdmConfig())
     ss = np.random.SeedSequence(seed)
     suite_cfg = SensorSuiteConfig.noise_free() if noise_free else SensorSuiteConfig()
     suite = SensorSuite(suite_cfg, ss, FdmConfig().origin_alt_msl_m)
     crash = CrashDetector()
-    policy = SmpPolicy(cfg)
+    policy = policy if policy is not None else SmpPolicy(cfg)
     n = round(duration_s * 36)
     sub = round(fdm_hz := 360 / 36)
     del fdm_hz
@@ -83,7 +90,7 @@ def fly(cfg: SmpConfig, seed: int, duration_s: float, noise_free: bool = False) 
         att, sig = policy.step(est, st.time_s)
         out["t"][k], out["agl"][k], out["thrust"][k] = st.time_s, st.agl_m, att.thrust_norm
         out["phase"][k], out["w"][k] = sig["smp_phase"], sig["w_out_norm"]
-        if any(t0 <= st.time_s < t0 + d for t0, d in PAUSES):
+        if any(t0 <= st.time_s < t0 + d for t0, d in pauses):
             continue  # controller_pause: the vehicle ignores the new setpoint
         cmd = InnerLoopCommand(
             roll_rad=att.roll_rad, pitch_rad=att.pitch_rad, yaw_rad=att.yaw_rad,

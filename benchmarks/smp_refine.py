@@ -1,0 +1,109 @@
+"""Episodic policy-search refinement of an EH-learned hover primitive (PI^BB or diagonal CMA-ES),
+warm-started from its weights, on the JSBSim vehicle in one process (``smp_inprocess``).
+
+An episode: the frozen primitive (``fly smp --load``) takes off from the ground, holds 2 m, and is
+halted for 2 s at ``--halt-at`` (the vehicle holds the last command); cost = altitude RMSE over
+[``--cost-from``, end] (+ 10 if it crashes). All candidates of one update fly the same noise seed
+(common random numbers). Before/after: the paper-style test (3 halts of 3 s) on held-out seeds.
+
+    python benchmarks/smp_refine.py RUN_DIR/primitive.npz [--method pibb|cma] [--updates 8]
+        [--population 8] [--episode-s 30] [--eval-seeds 100-103] [--out refined.npz]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from smp_inprocess import fly
+
+from controllers.learning.config import CmaConfig, PiBBConfig
+from controllers.learning.policy_search import DiagonalCma, PiBB
+from controllers.policies.smp import SmpConfig, SmpPolicy
+
+
+def episode_cost(
+    primitive: Path, theta: np.ndarray, seed: int, duration_s: float, halts, cost_from_s: float
+) -> float:
+    cfg = SmpConfig(load_path=str(primitive), seed=seed)
+    policy = SmpPolicy(cfg)
+    policy.primitive.set_params(theta)
+    run = fly(cfg, seed, duration_s, policy=policy, pauses=halts)
+    if run["crashed_at"] is not None:
+        return 10.0 + (duration_s - run["crashed_at"]) / duration_s
+    t, agl = run["t"], run["agl"]
+    m = (t >= cost_from_s) & (t > 0)
+    return float(np.sqrt(np.mean((agl[m] - cfg.alt_sp_m) ** 2)))
+
+
+def test_rmse(primitive: Path, theta: np.ndarray, seeds: list[int]) -> list[float]:
+    """The hover_bootstrap test (120 s, halts of 3 s at +30, +60, +90 s) from the ground."""
+    halts = ((8.3 + 30, 3.0), (8.3 + 60, 3.0), (8.3 + 90, 3.0))
+    return [episode_cost(primitive, theta, s, 8.3 + 120 + 10, halts, 8.3 + 10) for s in seeds]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("primitive", type=Path)
+    p.add_argument("--method", choices=("pibb", "cma"), default="pibb")
+    p.add_argument("--updates", type=int, default=8)
+    p.add_argument("--population", type=int, default=8)
+    p.add_argument("--sigma0", type=float, default=0.3, help="x RMS of the initial weights")
+    p.add_argument("--episode-s", type=float, default=30.0)
+    p.add_argument("--halt-at", type=float, default=20.0)
+    p.add_argument("--cost-from", type=float, default=12.0)
+    p.add_argument("--eval-seeds", default="100-103")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=None)
+    a = p.parse_args(argv)
+    t_start = time.perf_counter()
+    policy = SmpPolicy(SmpConfig(load_path=str(a.primitive)))
+    theta0 = policy.primitive.get_params()
+    scale = float(np.sqrt(np.mean(theta0**2))) or 1e-3
+    rng = np.random.default_rng(a.seed)
+    if a.method == "pibb":
+        opt = PiBB(theta0, PiBBConfig(population=a.population, sigma0=a.sigma0 * scale), rng)
+    else:
+        opt = DiagonalCma(theta0, CmaConfig(sigma0=a.sigma0 * scale, population=a.population), rng)
+    halts = ((a.halt_at, 2.0),)
+    trace = []
+    for u in range(a.updates):
+        ep_seed = 1000 + u
+        cands = opt.ask()
+        costs = [episode_cost(a.primitive, th, ep_seed, a.episode_s, halts, a.cost_from)
+                 for th in cands]  # fmt: skip
+        opt.tell(costs)
+        mean_cost = episode_cost(a.primitive, opt.mean, ep_seed, a.episode_s, halts, a.cost_from)
+        trace.append({"update": u, "min": min(costs), "median": float(np.median(costs)),
+                      "mean_theta": mean_cost})  # fmt: skip
+        print(json.dumps(trace[-1]), file=sys.stderr)
+    a0, b0 = a.eval_seeds.split("-")
+    seeds = list(range(int(a0), int(b0) + 1))
+    before = test_rmse(a.primitive, theta0, seeds)
+    after = test_rmse(a.primitive, opt.mean, seeds)
+    report = {
+        "method": a.method, "updates": a.updates, "population": a.population,
+        "episodes": a.updates * (a.population + 1), "trace": trace,
+        "test_rmse_before": before, "test_rmse_after": after,
+        "median_before": float(np.median(before)), "median_after": float(np.median(after)),
+        "ratio": float(np.median(after) / np.median(before)) if np.median(before) else math.nan,
+        "wall_s": time.perf_counter() - t_start,
+    }  # fmt: skip
+    if a.out is not None:
+        policy.primitive.set_params(opt.mean)
+        policy.primitive.save(a.out)
+        report["saved"] = str(a.out)
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
