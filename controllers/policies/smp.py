@@ -18,6 +18,7 @@ Registration: importing this module registers the ``smp`` subcommand; it is pick
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -105,6 +106,7 @@ class SmpPolicy:
         self._states: list[np.ndarray] = []
         self._state_rows: list[tuple[float, float, float, float]] = []
         self._n_steps = 0
+        self._last_phase = BUMP_CODE
         self._setup()
 
     def _setup(self) -> None:
@@ -164,6 +166,7 @@ class SmpPolicy:
                 response = np.array(self._bump_acc[:n])
                 self.delay = estimate_delay(np.array(self._bump_cmd), response)
                 self._make_primitive(self.delay.lag)
+                _say(f"[t={t_s:.1f} s] delay estimate {self.delay.profile()}")
         if self.primitive is not None:
             prim = self.primitive
             phase = _PHASE_CODE[prim.phase]  # the phase this step runs in
@@ -171,6 +174,11 @@ class SmpPolicy:
             y = float(prim.last_readout[0])
             mod = float(prim.learner.modulator[0])
             w = float(np.linalg.norm(prim.W_out))
+        if phase != self._last_phase:
+            names = {0.0: "washout", 1.0: "learning (EH)", 2.0: "test (eta = 0)", 3.0: "done"}
+            if phase in names:
+                _say(f"[t={t_s:.1f} s] {names[phase]}: |W_out| = {w:.4f}, height {p:.2f} m")
+            self._last_phase = phase
         signals = {
             "smp_phase": phase, "alt_sp_m": self.cfg.alt_sp_m, "smp_y": y, "smp_thrust": thrust,
             "reward": reward, "modulator": mod, "w_out_norm": w,
@@ -203,6 +211,10 @@ class SmpPolicy:
             path, r=r, t_s=rows[:, 0], phase=rows[:, 1], agl_m=rows[:, 2], thrust=rows[:, 3]
         )
         return path
+
+
+def _say(text: str) -> None:
+    print(f"fly smp: {text}", file=sys.stderr, flush=True)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
