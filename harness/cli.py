@@ -159,12 +159,11 @@ def vehicle_command(args: argparse.Namespace) -> int:
     # Imported here so that `sitl --help` stays fast and a broken optional part cannot break it.
     from harness.clock import ClockConfig, ClockMode, LockstepStart
     from harness.dynamics.fdm import FdmConfig
+    from harness.events.engine import EventEngine
     from harness.mavlink.signing import read_signing_key
+    from harness.scenario import ScenarioError, load_scenario
     from harness.sensors import SensorSuiteConfig
     from harness.vehicle import ARDUPILOT_SITL_LINKS, PX4_SITL_LINKS, VehicleConfig, main_loop
-
-    from harness.events.engine import EventEngine
-    from harness.scenario import ScenarioError, load_scenario
 
     events = ()
     if args.scenario is not None:
