@@ -41,15 +41,14 @@ PX4_SITL_LINKS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 #: ArduCopter SITL's first serial port: a TCP server on 5760 (MAVProxy/`fly` connect as clients).
 ARDUPILOT_SITL_LINKS = ("tcpin://0.0.0.0:5760",)
 
-# SIM_* parameters that map onto sensor settings (name -> (sensor field, scale to SI)).
+# SIM_* parameters that are sensor settings (same SI units on both sides).
 SIM_PARAM_TO_SENSOR = {
     "SIM_BARO_RND": "baro.noise_std_m",
-    "SIM_BARO_DRIFT": "baro.drift_walk_std_m",
     "SIM_GPS_NOISE": "gps.horizontal_noise_std_m",
-    "SIM_GPS_HZ": "gps.rate_hz",
+    "SIM_GPS_LAG": "gps.lag_s",
     "SIM_ACC_RND": "imu.accel_noise_std_mps2",
     "SIM_GYR_RND": "imu.gyro_noise_std_radps",
-    "SIM_RNGFND_RND": "rangefinder.noise_std_m",
+    "SIM_RNG_RND": "rangefinder.noise_std_m",
 }
 
 
@@ -182,10 +181,16 @@ class SimulatedVehicle:
 
     def _wire_sim_params(self) -> None:
         """SIM_* parameters change sensor models at run time (over MAVLink PARAM_SET too)."""
+        explicit = set(self.config.params)
         for param, sensor_field in SIM_PARAM_TO_SENSOR.items():
             if param not in self.params:
-                continue
-            self.sensors.set(sensor_field, self.params.get(param))
+                raise KeyError(f"SIM parameter {param} is not in the parameter table")
+            # The sensor configuration (e.g. --noise-free) is the source of truth unless the
+            # parameter was set explicitly; the table then shows what the sensors really do.
+            if param in explicit:
+                self.sensors.set(sensor_field, self.params.get(param))
+            else:
+                self.params.set(param, float(self.sensors.get(sensor_field)))
 
             def on_change(name: str, value: float, sensor_field: str = sensor_field) -> None:
                 self.sensors.set(sensor_field, value)
