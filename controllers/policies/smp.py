@@ -82,6 +82,16 @@ class SmpConfig:
     thrust_max: float = 1.0
     load_path: str | None = None
     save_path: str | None = None
+    lateral: str = "pid"
+    """``"pid"``: roll/pitch from the PID lateral hold (thrust learned); ``"smp"``: roll/pitch
+    learned by a second primitive (inputs north/east position, velocity, acceleration; rewards
+    P_i = a_i sgn(e_i) of the axis each channel acts on) while thrust comes from the PID
+    altitude hold (``scenarios/lateral_bootstrap.toml``)."""
+    lateral_sigma: float = 0.02
+    """Exploration sigma on roll/pitch [rad] (~0.2 m/s^2 of lateral acceleration)."""
+    lateral_eta: float | None = None
+    """``None``: 4e-4 x 100 / N."""
+    tilt_max_rad: float = 0.2
 
 
 class SmpPolicy:
@@ -111,6 +121,9 @@ class SmpPolicy:
 
     def _setup(self) -> None:
         c = self.cfg
+        self.lateral_primitive: SensorimotorPrimitive | None = None
+        if c.lateral == "smp":
+            self._make_lateral()
         if c.load_path is not None:
             self.primitive = SensorimotorPrimitive.load(c.load_path, self._prim_rng, frozen=True)
             self.delay_steps = self.primitive.config.hebbian.delay_steps
@@ -136,6 +149,49 @@ class SmpPolicy:
         self.primitive = SensorimotorPrimitive(cfg, self._prim_rng)
         self.delay_steps = delay_steps
 
+    def _make_lateral(self) -> None:
+        from ..learning.config import (
+            HebbianConfig,
+            PrimitiveConfig,
+            ReservoirConfig,
+            ScheduleConfig,
+        )
+
+        c = self.cfg
+        cfg = PrimitiveConfig(
+            reservoir=ReservoirConfig(n_units=c.n_units, n_inputs=6, n_outputs=2, tau=c.tau),
+            hebbian=HebbianConfig(
+                eta=4e-4 * 100.0 / c.n_units if c.lateral_eta is None else c.lateral_eta,
+                exploration_sigma=c.lateral_sigma,
+                delay_steps=2 if c.delay_steps is None else c.delay_steps,
+                anneal_steps=(c.anneal_steps or 4000.0) if c.annealed else None,
+            ),
+            schedule=ScheduleConfig(
+                washout_steps=c.washout_steps, learning_s=c.learning_s, testing_s=c.testing_s
+            ),
+            output_offset=(0.0, 0.0),
+            output_min=(-c.tilt_max_rad, -c.tilt_max_rad),
+            output_max=(c.tilt_max_rad, c.tilt_max_rad),
+            input_scales=(1.0, 1.0, 1.0, 1.0, 2.0, 2.0),
+        )
+        _, lat_rng = self._bump_rng.spawn(2)
+        self.lateral_primitive = SensorimotorPrimitive(cfg, lat_rng)
+
+    def _lateral_step(self, est, att: AttitudeThrust, thrust: float) -> AttitudeThrust:
+        """Roll/pitch from the lateral primitive; thrust (PID) passed in. Roll accelerates east,
+        pitch north (negative): each channel is rewarded on its own axis, with no sign prior."""
+        prim = self.lateral_primitive
+        assert prim is not None
+        n, e = float(est.pos_ned_m[0]), float(est.pos_ned_m[1])
+        vn, ve = float(est.vel_ned_mps[0]), float(est.vel_ned_mps[1])
+        an, ae = float(est.accel_ned_mps2[0]), float(est.accel_ned_mps2[1])
+        sp_n, sp_e = self.lateral.cfg.north_sp_m, self.lateral.cfg.east_sp_m
+        reward = np.array([ae * np.sign(sp_e - e), an * np.sign(sp_n - n)])
+        roll, pitch = prim.step(np.array([n, e, vn, ve, an, ae]), reward)
+        if float(est.agl_m) < 0.3:  # on the ground: level (no learning signal there anyway)
+            roll = pitch = 0.0
+        return AttitudeThrust(float(roll), float(pitch), att.yaw_rad, thrust)
+
     def reset(self, estimate) -> None:
         self.lateral.reset(estimate)
 
@@ -148,6 +204,18 @@ class SmpPolicy:
             cmd, signals = self._last
             return cmd, {**signals, "halted": 1.0}
         att, _ = self.lateral.step(est, t_s)
+        if self.lateral_primitive is not None:
+            cmd = self._lateral_step(est, att, att.thrust_norm)
+            prim = self.lateral_primitive
+            signals = {name: float("nan") for name in self.signal_names}
+            signals.update(
+                smp_phase=_PHASE_CODE[prim.phase], alt_sp_m=self.cfg.alt_sp_m,
+                smp_thrust=att.thrust_norm, w_out_norm=float(np.linalg.norm(prim.W_out)),
+                smp_y=cmd.roll_rad, modulator=float(prim.learner.modulator[0]), halted=0.0,
+                delay_steps=float(prim.config.hebbian.delay_steps),
+            )  # fmt: skip
+            self._last = (cmd, signals)
+            return cmd, signals
         p = float(est.agl_m)
         v = -float(est.vel_ned_mps[2])
         a = -float(est.accel_ned_mps2[2])
@@ -271,6 +339,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="P,V,A",
         help="divisors of the reservoir inputs (p [m], v [m/s], a [m/s^2])",
     )
+    g.add_argument(
+        "--lateral",
+        choices=("pid", "smp"),
+        default=d.lateral,
+        help="pid: learn thrust, PID roll/pitch (default); smp: learn roll/pitch, PID thrust",
+    )
+    g.add_argument("--lateral-sigma", type=float, default=d.lateral_sigma, metavar="RAD")
+    g.add_argument("--lateral-eta", type=float, default=None)
     g.add_argument("--tau", type=float, default=d.tau, help="reservoir leak rate tau (prior)")
     g.add_argument(
         "--anneal-steps",
@@ -345,6 +421,9 @@ def build(args: argparse.Namespace) -> SmpPolicy:
             input_scales=scales,  # type: ignore[arg-type]
             anneal_steps=args.anneal_steps,
             tau=args.tau,
+            lateral=args.lateral,
+            lateral_sigma=args.lateral_sigma,
+            lateral_eta=args.lateral_eta,
             halts=_halts(args.halt),
             states_path=states,
             thrust_max=getattr(args, "max_thrust", 1.0),
