@@ -68,3 +68,20 @@ def test_cli_defaults_next_to_the_log_and_halts(tmp_path):
     args.halt = ["nonsense"]
     with pytest.raises(SystemExit):
         build(args)
+
+
+def test_lateral_mode_learns_roll_pitch_with_pid_thrust():
+    cfg = SmpConfig(lateral="smp", delay_steps=2, washout_steps=10, learning_s=5.0, n_units=20)
+    pol = SmpPolicy(cfg)
+    assert pol.lateral_primitive is not None and pol.primitive is not None
+    w0 = pol.lateral_primitive.W_out.copy()
+    for k in range(10 + 5 * 36):
+        est = _est(2.0)
+        est.pos_ned_m = np.array([0.3 * np.sin(k / 7), -0.2, -2.0])
+        est.accel_ned_mps2 = np.array([0.1 * np.cos(k / 5), 0.05, 0.0])
+        cmd, sig = pol.step(est, k / 36.0)
+        assert set(sig) == set(pol.signal_names)
+        assert abs(cmd.roll_rad) <= cfg.tilt_max_rad and abs(cmd.pitch_rad) <= cfg.tilt_max_rad
+        assert 0.0 <= cmd.thrust_norm <= 1.0
+    assert pol.lateral_primitive.W_out.shape == (2, 20)
+    assert np.any(pol.lateral_primitive.W_out != w0)  # learned something
