@@ -104,3 +104,10 @@ def test_sweep_doc_shape():
     doc = build_sweep_doc("hover", "s.toml", 680.0, [0], 2, None, rs, 3.0, [])
     assert doc["aggregate"]["success_rate"] == 1.0 and doc["runs"][0]["seed"] == 0
     json.dumps(doc, allow_nan=False)
+
+
+def test_lateral_scenario_scores_lateral_rmse():
+    s = summary()
+    s["criteria"] = [{"metric": "rmse_lateral_m", "value": 0.26, "window_s": [509.0, 600.0]}]
+    r = result_from_summary(s, 1)
+    assert r.test_rmse_m == 0.26 and r.test_window_s == (509.0, 600.0)

@@ -53,10 +53,21 @@ class RunResult:
         return d
 
 
+TEST_METRICS = ("rmse_alt_m", "rmse_lateral_m")
+
+
+def test_metric(summary: dict) -> str | None:
+    """The metric that scores the test: the first ``rmse_alt_m`` criterion, else the first
+    ``rmse_lateral_m`` one (a lateral scenario)."""
+    metrics = {c.get("metric") for c in summary.get("criteria", []) if c.get("window_s")}
+    return next((m for m in TEST_METRICS if m in metrics), None)
+
+
 def test_window(summary: dict) -> tuple[float, float] | None:
-    """The test interval: the window of the first ``rmse_alt_m`` criterion."""
+    """The test interval: the window of the scoring criterion (:func:`test_metric`)."""
+    metric = test_metric(summary)
     for c in summary.get("criteria", []):
-        if c.get("metric") == "rmse_alt_m" and c.get("window_s"):
+        if c.get("metric") == metric and c.get("window_s"):
             return (float(c["window_s"][0]), float(c["window_s"][1]))
     return None
 
@@ -112,7 +123,7 @@ def classify(
             grounded = float(np.mean(on_ground[m])) if on_ground is not None else 0.0
             if grounded > 0.5:
                 return "never_airborne", f"on the ground {grounded:.0%} of the test"
-            if setpoint_m is not None:
+            if setpoint_m is not None and test_metric(summary) == "rmse_alt_m":
                 err = agl_m[m] - setpoint_m
                 rmse = float(np.sqrt(np.mean(err**2)))
                 per = periodicity(err)
@@ -148,7 +159,7 @@ def result_from_summary(
         seed=seed,
         passed=bool(summary.get("passed")),
         takeoff_time_s=_criterion_value(summary, "time_to_takeoff_s"),
-        test_rmse_m=_criterion_value(summary, "rmse_alt_m") if window else None,
+        test_rmse_m=_criterion_value(summary, test_metric(summary) or "") if window else None,
         failure_mode=mode,
         wall_time_s=summary.get("wall_time_s"),
         sim_time_s=summary.get("sim_time_s"),
