@@ -273,6 +273,7 @@ def launch(
         )
     timeout = default_timeout_s(scenario) if timeout_wall_s is None else timeout_wall_s
     env = _child_env()
+    env["SITL_SEED"] = str(seed)  # the run's seed, for controllers that draw their own (fly smp)
     port = free_udp_port()
     ctl = ProcessOutcome("controller", controller_argv(scenario, port, paths, python))
     veh = ProcessOutcome(
