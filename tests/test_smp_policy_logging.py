@@ -85,3 +85,13 @@ def test_lateral_mode_learns_roll_pitch_with_pid_thrust():
         assert 0.0 <= cmd.thrust_norm <= 1.0
     assert pol.lateral_primitive.W_out.shape == (2, 20)
     assert np.any(pol.lateral_primitive.W_out != w0)  # learned something
+
+
+def test_seed_defaults_to_the_runs_seed(monkeypatch):
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    monkeypatch.setenv("SITL_SEED", "17")
+    assert build(p.parse_args([])).cfg.seed == 17
+    assert build(p.parse_args(["--seed", "3"])).cfg.seed == 3
+    monkeypatch.delenv("SITL_SEED")
+    assert build(p.parse_args([])).cfg.seed == 0

@@ -18,6 +18,7 @@ Registration: importing this module registers the ``smp`` subcommand; it is pick
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -302,7 +303,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="reservoir size N (paper: 20 or 100)",
     )
-    g.add_argument("--seed", type=int, default=d.seed, help="seed of reservoir and exploration")
+    g.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of reservoir, bump and exploration (default: $SITL_SEED, which sitl run "
+        "sets to the run's seed, else 0)",
+    )
     g.add_argument(
         "--thrust-offset",
         type=float,
@@ -410,7 +417,7 @@ def build(args: argparse.Namespace) -> SmpPolicy:
         SmpConfig(
             alt_sp_m=args.setpoint_alt,
             n_units=args.units,
-            seed=args.seed,
+            seed=args.seed if args.seed is not None else int(os.environ.get("SITL_SEED", "0")),
             thrust_offset=args.thrust_offset,
             delay_steps=delay,
             washout_steps=args.washout_steps,
