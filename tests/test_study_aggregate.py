@@ -111,3 +111,9 @@ def test_lateral_scenario_scores_lateral_rmse():
     s["criteria"] = [{"metric": "rmse_lateral_m", "value": 0.26, "window_s": [509.0, 600.0]}]
     r = result_from_summary(s, 1)
     assert r.test_rmse_m == 0.26 and r.test_window_s == (509.0, 600.0)
+
+
+def test_failed_recovery_is_not_called_oscillation():
+    agl = SP + 0.32 * np.sign(np.sin(T / 3.0))  # large error, but the RMSE criterion passed
+    s = summary(passed=False, failures=["criterion failed: settling_time_s(band_m=0.4) < 12"])
+    assert classify(s, **_arrays(agl), setpoint_m=SP)[0] == "no_recovery"

@@ -116,6 +116,9 @@ def classify(
     if crashed:
         return "crash", "crash detector fired"
     failures = summary.get("failures", [])
+    proc = [f for f in failures if not f.startswith("criterion failed")]
+    crit = [f for f in failures if f.startswith("criterion failed")]
+    rmse_failed = any("rmse" in f for f in crit)
     window = test_window(summary)
     if t_s is not None and agl_m is not None and window is not None:
         m = (t_s >= window[0]) & (t_s <= window[1])
@@ -127,14 +130,12 @@ def classify(
                 err = agl_m[m] - setpoint_m
                 rmse = float(np.sqrt(np.mean(err**2)))
                 per = periodicity(err)
-                if rmse > oscillation_rmse_m:
+                if rmse > oscillation_rmse_m and (rmse_failed or not crit):
                     kind = "periodic" if per > periodic_threshold else "aperiodic"
                     return "oscillation", f"test RMSE {rmse:.2f} m, {kind} (acf peak {per:.2f})"
-    proc = [f for f in failures if not f.startswith("criterion failed")]
-    crit = [f for f in failures if f.startswith("criterion failed")]
     if any("takeoff" in f or "airborne" in f for f in crit):
         return "never_airborne", "take-off / airborne criterion failed"
-    if any("rmse" in f for f in crit):
+    if rmse_failed:
         return "oscillation", "test RMSE criterion failed"
     if any("settling" in f for f in crit):
         return "no_recovery", "a recovery criterion failed"

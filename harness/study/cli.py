@@ -70,6 +70,11 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the fig*.png")
     p.add_argument("--run-plots", action="store_true", help="also each run's plots/*.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--rescan",
+        action="store_true",
+        help="run nothing: re-judge the seed-NNNN runs already in --out (sweep.json, figures)",
+    )
     p.set_defaults(func=sweep_command)
     return p
 
@@ -165,10 +170,14 @@ def sweep_command(args: argparse.Namespace) -> int:
         out = Path("runs") / f"sweep-{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.seed0, args.seed0 + args.runs))
-    results, wall = run_sweep(
-        args.scenario, seeds, out, workers=args.workers, scheduler=args.scheduler,
-        timeout_s=args.timeout, run_plots=args.run_plots, progress=not args.no_progress,
-    )  # fmt: skip
+    if getattr(args, "rescan", False):
+        results, wall = rescan(args.scenario, out)
+        seeds = [r["seed"] for r in results]
+    else:
+        results, wall = run_sweep(
+            args.scenario, seeds, out, workers=args.workers, scheduler=args.scheduler,
+            timeout_s=args.timeout, run_plots=args.run_plots, progress=not args.no_progress,
+        )  # fmt: skip
     setpoint = float(sc.setpoints.alt_m[0])
     figures: list[str] = []
     if not args.no_figures:
@@ -188,6 +197,31 @@ def sweep_command(args: argparse.Namespace) -> int:
     print(f"sitl sweep: {sc.name}, {len(results)} runs in {out}", file=sys.stderr)
     print(format_report(agg), file=sys.stderr)
     return EXIT_OK
+
+
+def rescan(scenario: Path, out: Path) -> tuple[list[dict], float]:
+    """Re-judge the runs in ``out/seed-NNNN`` (results as :func:`run_sweep`; the wall time is
+    the sum of the runs' own wall times, or that of the old sweep.json)."""
+    from harness.study.aggregate import result_from_summary
+    from harness.study.runner import _setpoint, read_truth
+
+    results = []
+    for d in sorted(Path(out).glob("seed-*")):
+        summary_path = d / "summary.json"
+        if not summary_path.exists():
+            continue
+        summary = json.loads(summary_path.read_text())
+        seed = int(summary.get("seed", d.name.split("-")[-1]))
+        r = result_from_summary(
+            summary, seed, str(d), truth=read_truth(d / "truth.csv"),
+            setpoint_m=_setpoint(summary, Path(scenario)),
+        )  # fmt: skip
+        results.append(r.to_json())
+    wall = sum(r["wall_time_s"] or 0.0 for r in results)
+    old = Path(out) / "sweep.json"
+    if old.exists():
+        wall = json.loads(old.read_text()).get("aggregate", {}).get("wall_time_s") or wall
+    return results, wall
 
 
 def build_sweep_doc(
