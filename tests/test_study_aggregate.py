@@ -117,3 +117,11 @@ def test_failed_recovery_is_not_called_oscillation():
     agl = SP + 0.32 * np.sign(np.sin(T / 3.0))  # large error, but the RMSE criterion passed
     s = summary(passed=False, failures=["criterion failed: settling_time_s(band_m=0.4) < 12"])
     assert classify(s, **_arrays(agl), setpoint_m=SP)[0] == "no_recovery"
+
+
+def test_takeoff_is_the_first_sustained_clearance():
+    agl = np.full_like(T, 0.06)
+    agl[(T > 3) & (T < 4)] = 0.5  # a hop during the bump
+    agl[T > 30] = 2.0
+    r = result_from_summary(summary(), 0, truth=truth(agl), setpoint_m=SP)
+    assert r.takeoff_time_s == pytest.approx(30.0, abs=0.05)

@@ -144,6 +144,22 @@ def classify(
     return "other", (crit or proc or ["failed"])[0]
 
 
+def sustained_takeoff(
+    t_s: np.ndarray, agl_m: np.ndarray, height_m: float = 0.3, hold_s: float = 5.0
+) -> float | None:
+    """First time the vehicle is above ``height_m`` and stays there for ``hold_s`` (the issue's
+    "first sustained clearance"; a hop during the delay bump does not count)."""
+    if t_s is None or agl_m is None or len(t_s) < 2:
+        return None
+    above = agl_m > height_m
+    dt = float(np.median(np.diff(t_s)))
+    n = max(1, round(hold_s / dt))
+    if len(above) < n:
+        return None
+    run = np.convolve(above.astype(float), np.ones(n), "valid") >= n
+    return float(t_s[int(np.argmax(run))]) if run.any() else None
+
+
 def result_from_summary(
     summary: dict,
     seed: int,
@@ -159,7 +175,11 @@ def result_from_summary(
     return RunResult(
         seed=seed,
         passed=bool(summary.get("passed")),
-        takeoff_time_s=_criterion_value(summary, "time_to_takeoff_s"),
+        takeoff_time_s=(
+            sustained_takeoff(t, a)
+            if t is not None and a is not None
+            else _criterion_value(summary, "time_to_takeoff_s")
+        ),
         test_rmse_m=_criterion_value(summary, test_metric(summary) or "") if window else None,
         failure_mode=mode,
         wall_time_s=summary.get("wall_time_s"),
