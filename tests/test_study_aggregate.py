@@ -44,7 +44,9 @@ def truth(agl):
 def test_passed_run_has_no_failure_mode():
     r = result_from_summary(summary(), 3, truth=truth(np.full_like(T, SP)), setpoint_m=SP)
     assert r.passed and r.failure_mode is None
-    assert r.takeoff_time_s == 30.0 and r.test_rmse_m == 0.1 and r.test_window_s == (560, 680)
+    assert r.takeoff_time_s == 0.0 and r.test_rmse_m == 0.1 and r.test_window_s == (560, 680)
+    r = result_from_summary(summary(), 3)  # no truth.csv: the take-off criterion's value
+    assert r.takeoff_time_s == 30.0
 
 
 def test_crash_wins():
