@@ -191,9 +191,11 @@ def fig5_runs(
     y = np.array([r["test_rmse_m"] if r.get("test_rmse_m") is not None else np.nan for r in rs])
     colors = ["r" if r["seed"] in shown else "0.4" for r in rs]
     ax[1].bar(x, np.nan_to_num(y, nan=0.0), color=colors)
+    pos = y[np.isfinite(y) & (y > 0)]
+    mark_y = float(pos.min()) if pos.size else 0.0
     for i, r in enumerate(rs):
         if not r["passed"]:
-            ax[1].text(i, 0, "x", ha="center", va="bottom", color="k", fontsize=7)
+            ax[1].text(i, mark_y, "x", ha="center", va="bottom", color="k", fontsize=9)
     ax[1].set_yscale("log" if np.nanmax(y, initial=0) > 10 * np.nanmin(y, initial=1) else "linear")
     ax[1].set_xlabel("run (x: failed)")
     ax[1].set_ylabel("test RMSE [m]")
