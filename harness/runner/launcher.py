@@ -178,6 +178,9 @@ def vehicle_argv(
         cmd += ["--speed", f"{v.speed:g}"]
     if v.noise_free:
         cmd.append("--noise-free")
+    if v.flavor != "px4":
+        # only our run's private link: no ArduCopter-SITL default TCP 5760 (runs side by side)
+        cmd += ["--flavor", v.flavor, "--no-default-link"]
     for name, value in v.params.items():
         cmd += ["--param", f"{name}={value:g}"]
     if any(e.handled_by == "vehicle" for e in scenario.events) and scenario.path is not None:

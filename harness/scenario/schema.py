@@ -24,6 +24,7 @@ from harness.scenario.criteria import Criterion, CriterionSyntaxError, parse_cri
 from harness.scenario.errors import ScenarioError
 from harness.scenario.metrics import SetpointSchedule
 
+FLAVORS = ("px4", "ardupilot")
 CLOCKS = ("lockstep", "realtime")
 #: flags that ``sitl run`` adds to the controller command line itself
 RUNNER_CONTROLLER_FLAGS = ("--connect", "--log", "--duration")
@@ -327,6 +328,7 @@ class VehicleConfig:
     control_hz: float = 36.0
     noise_free: bool = False
     params: Mapping[str, float] = field(default_factory=dict)
+    flavor: str = "px4"  # the autopilot dialect the vehicle speaks: "px4" or "ardupilot"
 
 
 @dataclass(frozen=True)
@@ -675,7 +677,10 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
     veh_raw = v.table(
         data.get("vehicle", {}),
         ("vehicle",),
-        ("aircraft", "clock", "speed", "physics_hz", "control_hz", "noise_free", "params"),
+        (
+            "aircraft", "clock", "speed", "physics_hz", "control_hz", "noise_free", "params",
+            "flavor",
+        ),
     )
     noise_free = veh_raw.get("noise_free", False)
     if not isinstance(noise_free, bool):
@@ -733,6 +738,9 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
         ),
         noise_free=noise_free,
         params=vparams,
+        flavor=v.string(
+            veh_raw.get("flavor", defaults.flavor), ("vehicle", "flavor"), choices=FLAVORS
+        ),
     )
     ratio = vehicle.physics_hz / vehicle.control_hz
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
