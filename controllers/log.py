@@ -24,6 +24,12 @@ def _fmt(v) -> str:
     return str(v)
 
 
+#: printf-style field of each value type whose ``%`` formatting equals :func:`_fmt` exactly
+#: (``"%.7g"`` also prints nan/inf as ``nan``/``inf``; bool is checked by exact type).
+_SPEC = {float: "%.7g", int: "%d", bool: "%d", str: "%s"}
+_MAX_FORMATS = 64
+
+
 class CsvLog:
     """Append rows of a fixed header; ``path=None`` makes a no-op log."""
 
@@ -33,6 +39,8 @@ class CsvLog:
         self.rows = 0
         self._f: IO[str] | None = None
         self._last_flush = time.monotonic()
+        # one ``%`` format string per row type signature: a whole row formatted in one C call
+        self._formats: dict[tuple[type, ...], str | None] = {}
         if path is not None:
             p = Path(path)
             if p.parent and not p.parent.exists():
@@ -44,12 +52,26 @@ class CsvLog:
     def write(self, values: list) -> None:
         if self._f is None:
             return
-        self._f.write(",".join(map(_fmt, values)) + "\n")
+        key = tuple(map(type, values))
+        fmt = self._formats.get(key, "")
+        if fmt == "":
+            fmt = self._format_for(key)
+        if fmt is None:
+            self._f.write(",".join(map(_fmt, values)) + "\n")
+        else:
+            self._f.write(fmt % tuple(values))
         self.rows += 1
         now = time.monotonic()
         if now - self._last_flush >= self.flush_every_s:
             self._f.flush()
             self._last_flush = now
+
+    def _format_for(self, key: tuple[type, ...]) -> str | None:
+        spec = _SPEC.get
+        fmt = None if None in (specs := [spec(t) for t in key]) else ",".join(specs) + "\n"
+        if len(self._formats) < _MAX_FORMATS:
+            self._formats[key] = fmt
+        return fmt
 
     def flush_if_due(self) -> None:
         """Flush when the last flush is ``flush_every_s`` of wall time old (call when idle)."""
