@@ -23,7 +23,7 @@ landed_state        EXTENDED_SYS_STATE.landed_state (MAV_LANDED_STATE, 0 = unkno
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -82,6 +82,21 @@ class Estimate:
         ]  # fmt: skip
 
 
+_new_estimate = object.__new__
+_slot = Estimate.__dict__
+_s_time_s, _s_time_boot_ms = _slot["time_s"].__set__, _slot["time_boot_ms"].__set__
+_s_pos, _s_vel, _s_acc = (
+    _slot["pos_ned_m"].__set__, _slot["vel_ned_mps"].__set__, _slot["accel_ned_mps2"].__set__,
+)  # fmt: skip
+_s_quat, _s_euler, _s_rates = (
+    _slot["quat_wxyz"].__set__, _slot["euler_rad"].__set__, _slot["rates_frd_radps"].__set__,
+)  # fmt: skip
+_s_agl, _s_from_range = _slot["agl_m"].__set__, _slot["agl_from_range"].__set__
+_s_from_imu, _s_landed = _slot["accel_from_imu"].__set__, _slot["landed_state"].__set__
+# every field is set in on_local_position (a new field must be added there too)
+assert len(fields(Estimate)) == 12
+
+
 class EstimateBuilder:
     """Keeps the latest of every source message; :meth:`on_local_position` makes an Estimate."""
 
@@ -95,33 +110,53 @@ class EstimateBuilder:
         self.landed_state = 0
         self._prev_vel: tuple[float, float, float, float] | None = None  # (t, vn, ve, vd)
         self.last: Estimate | None = None
+        self._handlers = {
+            "ATTITUDE_QUATERNION": self._on_attitude_quaternion,
+            "ATTITUDE": self._on_attitude,
+            "HIGHRES_IMU": self._on_highres_imu,
+            "DISTANCE_SENSOR": self._on_distance_sensor,
+            "EXTENDED_SYS_STATE": self._on_extended_sys_state,
+        }
 
     def on_message(self, msg) -> None:
         """Feed any non-clock message (unknown types are ignored)."""
-        t = msg.get_type()
-        if t == "ATTITUDE_QUATERNION":
-            n = math.sqrt(msg.q1 * msg.q1 + msg.q2 * msg.q2 + msg.q3 * msg.q3 + msg.q4 * msg.q4)
-            if n > 0.5 and math.isfinite(n):
-                self._q = (msg.q1 / n, msg.q2 / n, msg.q3 / n, msg.q4 / n)
-                self._euler = quat_to_euler(*self._q)
-                self._rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
-        elif t == "ATTITUDE":
-            # Whichever attitude message is newest wins: the autopilot may stream one of them
-            # at the control rate and the other slower (our vehicle: ATTITUDE every tick).
-            self._euler = (msg.roll, msg.pitch, msg.yaw)
-            self._q = euler_to_quat(msg.roll, msg.pitch, msg.yaw)
+        handler = self._handlers.get(msg.get_type())
+        if handler is not None:
+            handler(msg)
+
+    def on_typed(self, mtype: str, msg) -> None:
+        """:meth:`on_message` for a caller that already has ``msg.get_type()``."""
+        handler = self._handlers.get(mtype)
+        if handler is not None:
+            handler(msg)
+
+    def _on_attitude_quaternion(self, msg) -> None:
+        n = math.sqrt(msg.q1 * msg.q1 + msg.q2 * msg.q2 + msg.q3 * msg.q3 + msg.q4 * msg.q4)
+        if n > 0.5 and math.isfinite(n):
+            self._q = (msg.q1 / n, msg.q2 / n, msg.q3 / n, msg.q4 / n)
+            self._euler = quat_to_euler(*self._q)
             self._rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
-        elif t == "HIGHRES_IMU":
-            self._sf_frd = (msg.xacc, msg.yacc, msg.zacc)
-        elif t == "DISTANCE_SENSOR":
-            if msg.orientation == ROTATION_DOWN:
-                d = msg.current_distance
-                if msg.min_distance <= d <= msg.max_distance and d > 0:
-                    self._range = (d * 0.01, msg.time_boot_ms * 1e-3)
-                else:
-                    self._range = None
-        elif t == "EXTENDED_SYS_STATE":
-            self.landed_state = int(msg.landed_state)
+
+    def _on_attitude(self, msg) -> None:
+        # Whichever attitude message is newest wins: the autopilot may stream one of them
+        # at the control rate and the other slower (our vehicle: ATTITUDE every tick).
+        self._euler = (msg.roll, msg.pitch, msg.yaw)
+        self._q = euler_to_quat(msg.roll, msg.pitch, msg.yaw)
+        self._rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+
+    def _on_highres_imu(self, msg) -> None:
+        self._sf_frd = (msg.xacc, msg.yacc, msg.zacc)
+
+    def _on_distance_sensor(self, msg) -> None:
+        if msg.orientation == ROTATION_DOWN:
+            d = msg.current_distance
+            if msg.min_distance <= d <= msg.max_distance and d > 0:
+                self._range = (d * 0.01, msg.time_boot_ms * 1e-3)
+            else:
+                self._range = None
+
+    def _on_extended_sys_state(self, msg) -> None:
+        self.landed_state = int(msg.landed_state)
 
     def on_local_position(self, msg) -> Estimate:
         """Build the estimate for the step triggered by this LOCAL_POSITION_NED."""
@@ -150,19 +185,25 @@ class EstimateBuilder:
         else:
             agl = -msg.z
             from_range = False
-        est = Estimate(
-            time_s=t,
-            time_boot_ms=t_ms,
-            pos_ned_m=np.array((msg.x, msg.y, msg.z)),
-            vel_ned_mps=np.array(vel),
-            accel_ned_mps2=np.array(acc),
-            quat_wxyz=np.array(q),
-            euler_rad=np.array(self._euler),
-            rates_frd_radps=np.array(self._rates),
-            agl_m=agl,
-            agl_from_range=from_range,
-            accel_from_imu=from_imu,
-            landed_state=self.landed_state,
-        )
+        # one array for all six vectors, handed out as disjoint views (one allocation, not six);
+        # the frozen dataclass filled through its slot descriptors (its __init__ is 2x slower)
+        e = self._euler
+        r = self._rates
+        buf = np.array(
+            (msg.x, msg.y, msg.z, *vel, *acc, *q, e[0], e[1], e[2], r[0], r[1], r[2])
+        )  # fmt: skip
+        est = _new_estimate(Estimate)
+        _s_time_s(est, t)
+        _s_time_boot_ms(est, t_ms)
+        _s_pos(est, buf[0:3])
+        _s_vel(est, buf[3:6])
+        _s_acc(est, buf[6:9])
+        _s_quat(est, buf[9:13])
+        _s_euler(est, buf[13:16])
+        _s_rates(est, buf[16:19])
+        _s_agl(est, agl)
+        _s_from_range(est, from_range)
+        _s_from_imu(est, from_imu)
+        _s_landed(est, self.landed_state)
         self.last = est
         return est

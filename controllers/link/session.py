@@ -122,6 +122,7 @@ class Session:
         self._setpoint: SetpointFramer | None = None
         self._backlog: deque = deque()  # parsed, not yet dispatched (see _read)
         self.flavor: AutopilotFlavor | None = None
+        self._flavor_watch = None  # flavor.on_message when the flavour overrides it
         self.cmds: CommandManager | None = None
         self.target_system = 0
         self.target_component = 0
@@ -341,6 +342,9 @@ class Session:
         self.flavor = flavor_for(msg.autopilot)
         self.flavor.bind(self.target_system, self.target_component)
         self.flavor.allow_param_write = self.cfg.allow_param_write
+        # the flavour's message hook, unless it is the base class's no-op
+        hook = type(self.flavor).on_message
+        self._flavor_watch = None if hook is AutopilotFlavor.on_message else self.flavor.on_message
         self.cmds = CommandManager(self.target_system, self.target_component)
         self._on_heartbeat(msg)
         self.last_hb_wall = time.monotonic()
@@ -445,9 +449,9 @@ class Session:
             self.say(f"vehicle says: {text}")
             if self.flavor is not None and self.flavor.is_prearm_text(text):
                 self._prearm_text = text
-        self.builder.on_message(msg)
-        if self.flavor is not None:
-            self.flavor.on_message(msg)
+        self.builder.on_typed(mtype, msg)
+        if self._flavor_watch is not None:
+            self._flavor_watch(msg)
         return False
 
     def _on_heartbeat(self, msg) -> None:
