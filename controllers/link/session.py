@@ -726,7 +726,9 @@ class Session:
         try:
             cmd, signals = self.policy.step(est, t_ctl)
             values = (cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, cmd.thrust_norm)
-            if not all(math.isfinite(v) for v in values):
+            isfinite = math.isfinite
+            if not (isfinite(values[0]) and isfinite(values[1]) and isfinite(values[2])
+                    and isfinite(values[3])):  # fmt: skip
                 raise ValueError(f"non-finite command {values}")
         except Exception as exc:
             self.exit_code = EXIT_FAILED
