@@ -55,3 +55,17 @@ def test_sitl_run_pid_hover_on_vision(tmp_path):
     assert len(flying) > 250  # ~30 Hz, nearly every frame a fix
     assert max(abs(float(row["err_agl_m"])) for row in flying) < 0.02
     assert max(float(row["err_lateral_m"]) for row in flying) < 0.03
+
+
+@pytest.mark.slow
+def test_vision_bootstrap_scenario_passes(tmp_path):
+    """The hover primitive learned from W_out = 0 on vision estimates (~3 min wall)."""
+    out = tmp_path / "out"
+    r = subprocess.run(
+        [sys.executable, "-m", "harness.cli", "run", str(ROOT / "scenarios/vision_bootstrap.toml"),
+         "--out", str(out), "--no-plots", "--no-progress"],
+        cwd=ROOT, capture_output=True, text=True, timeout=1200,
+    )  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text())
+    assert r.returncode == 0 and summary["passed"], r.stdout[-3000:] + r.stderr[-3000:]
+    assert "--state-source" in summary["processes"]["controller"]["argv"]
