@@ -233,7 +233,10 @@ class SmpPolicy:
                 # obs[t + T] shows command[t]: the lag found is the EH delay T directly
                 n = len(self._bump_cmd)
                 response = np.array(self._bump_acc[:n])
-                self.delay = estimate_delay(np.array(self._bump_cmd), response)
+                # The paper's rule: the lag that maximises the (signed) correlation. Maximising
+                # |corr| instead picked late negative peaks of ground contact (T = 6-8) on weak
+                # bumps and left the learner crediting the wrong actions.
+                self.delay = estimate_delay(np.array(self._bump_cmd), response, absolute=False)
                 self._make_primitive(self.delay.lag)
                 _say(f"[t={t_s:.1f} s] delay estimate {self.delay.profile()}")
         if self.primitive is not None:
