@@ -32,12 +32,12 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2
 
 
-def raw_jsbsim(sim_seconds: float, physics_hz: float = 360.0) -> float:
-    """Steps per second of bare run() on our model."""
+def raw_jsbsim(sim_seconds: float, physics_hz: float = 360.0, aircraft: str = "smp_quad") -> float:
+    """Steps per second of bare run() on our model (``bench_sitl_run.py`` uses it too)."""
     from harness.dynamics.fdm import FdmConfig, QuadrotorFdm
     from harness.dynamics.state import InnerLoopCommand
 
-    fdm = QuadrotorFdm(FdmConfig(physics_hz=physics_hz))
+    fdm = QuadrotorFdm(FdmConfig(aircraft=aircraft, physics_hz=physics_hz))
     fdm.command(InnerLoopCommand(thrust_norm=0.62))
     exec_ = fdm.jsbsim_exec
     n = int(sim_seconds * physics_hz)
@@ -64,12 +64,6 @@ def wrapper_loop(sim_seconds: float, physics_hz: float = 360.0, control_hz: floa
     return ticks * steps / (time.perf_counter() - t0)
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def lockstep_loop(sim_seconds: float, spin_s: float = 0.002) -> tuple[float, int]:
     """Real-time factor of the two-process lockstep loop; also returns ticks answered.
 
@@ -81,6 +75,7 @@ def lockstep_loop(sim_seconds: float, spin_s: float = 0.002) -> tuple[float, int
     """
     from controllers.link.connection import DatagramParser
     from harness.mavlink.wire import Framer, message_type
+    from harness.runner.launcher import free_udp_port
 
     port = free_udp_port()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -23,21 +23,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_lockstep import raw_jsbsim  # benchmarks/ is sys.path[0] when run as a script
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def raw_jsbsim_steps_per_s(aircraft: str, physics_hz: float, sim_seconds: float) -> float:
-    from harness.dynamics.fdm import FdmConfig, QuadrotorFdm
-    from harness.dynamics.state import InnerLoopCommand
-
-    fdm = QuadrotorFdm(FdmConfig(aircraft=aircraft, physics_hz=physics_hz))
-    fdm.command(InnerLoopCommand(thrust_norm=0.62))
-    exec_ = fdm.jsbsim_exec
-    n = int(sim_seconds * physics_hz)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        exec_.run()
-    return n / (time.perf_counter() - t0)
 
 
 def sitl_run(scenario: Path, out: Path, plots: bool) -> dict:
@@ -66,7 +54,7 @@ def main() -> int:
 
     scenario = load_scenario(args.scenario)
     v = scenario.vehicle
-    raw = max(raw_jsbsim_steps_per_s(v.aircraft, v.physics_hz, args.raw_seconds) for _ in range(2))
+    raw = max(raw_jsbsim(args.raw_seconds, v.physics_hz, v.aircraft) for _ in range(2))
     raw_rtf = raw / v.physics_hz
     print(
         f"raw JSBSim ({v.aircraft}, {v.physics_hz:g} Hz): {raw:,.0f} steps/s = {raw_rtf:.0f}x "
