@@ -12,9 +12,7 @@ Inputs are the run directories of ``sitl run`` (truth.csv, controller.csv, summa
 
 from __future__ import annotations
 
-import csv
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -29,30 +27,6 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _read_csv(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray] | None:
-    if not path.exists():
-        return None
-    with path.open(newline="") as f:
-        r = csv.reader(f)
-        header = next(r, None)
-        if header is None:
-            return None
-        idx = {c: header.index(c) for c in columns if c in header}
-        rows = []
-        for row in r:
-            if len(row) != len(header):
-                continue
-            vals = []
-            for i in idx.values():
-                try:
-                    vals.append(float(row[i]))
-                except ValueError:
-                    vals.append(math.nan)
-            rows.append(vals)
-    data = np.array(rows, dtype=float).reshape(-1, len(idx))
-    return {c: data[:, k] for k, c in enumerate(idx)}
 
 
 def _events(run: Path) -> list[dict]:
@@ -85,7 +59,7 @@ def _test_start(run: Path) -> float | None:
 
 def fig2_learning(run: Path, out: Path, setpoint_m: float) -> Path | None:
     truth = read_truth(run / "truth.csv")
-    ctl = _read_csv(run / "controller.csv", ("t_s", "cmd_thrust_norm", "w_out_norm"))
+    ctl = read_truth(run / "controller.csv", ("t_s", "cmd_thrust_norm", "w_out_norm"))
     if truth is None or ctl is None:
         return None
     plt = _plt()

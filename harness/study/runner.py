@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
 import json
 import time
 from pathlib import Path
 
 import numpy as np
 
+from harness.scenario.metrics import read_csv_columns
 from harness.study.aggregate import RunResult, result_from_summary
 
 
@@ -24,19 +24,18 @@ def run_dir(out: Path, seed: int) -> Path:
     return Path(out) / f"seed-{seed:04d}"
 
 
-def read_truth(path: Path, columns: tuple[str, ...] = ("time_s", "agl_m", "on_ground", "alt_m")):
-    """Selected numeric columns of a truth.csv as float arrays (missing file: ``None``)."""
+def read_truth(
+    path: Path, columns: tuple[str, ...] = ("time_s", "agl_m", "on_ground", "alt_m")
+) -> dict[str, np.ndarray] | None:
+    """Selected numeric columns of a run's CSV (truth.csv, controller.csv) as float arrays, read
+    by the metrics' own reader; a missing or empty file is ``None``, a missing or non-numeric
+    column is left out."""
     if not path.exists():
         return None
-    with path.open(newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        if header is None:
-            return None
-        idx = {c: header.index(c) for c in columns if c in header}
-        rows = [[row[i] for i in idx.values()] for row in reader if len(row) == len(header)]
-    data = np.array(rows, dtype=float).reshape(-1, len(idx)) if rows else np.zeros((0, len(idx)))
-    return {c: data[:, k] for k, c in enumerate(idx)}
+    cols = read_csv_columns(path)
+    if not cols:
+        return None
+    return {c: cols[c] for c in columns if c in cols and cols[c].dtype.kind == "f"}
 
 
 def _setpoint(summary: dict, scenario_path: Path) -> float | None:
