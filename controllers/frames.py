@@ -54,7 +54,3 @@ def tilt_rad(roll: float, pitch: float) -> float:
     c = math.cos(roll) * math.cos(pitch)
     return math.acos(max(-1.0, min(1.0, c)))
 
-
-def wrap_pi(a: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -13,7 +13,7 @@ queued or in flight for that id (e.g. a new ARM), which then ends as ``SUPERSEDE
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 
 from .connection import mavlink
@@ -44,11 +44,9 @@ class PendingCommand:
     spec: CommandSpec
     state: CommandState = CommandState.QUEUED
     attempts: int = 0
-    first_sent_s: float = float("nan")
     last_sent_s: float = float("nan")
     result: int | None = None
     done_s: float = float("nan")
-    history: list[tuple[float, str]] = field(default_factory=list)
 
     @property
     def result_name(self) -> str:
@@ -80,7 +78,6 @@ class CommandManager:
         self.in_progress_timeout_s = in_progress_timeout_s
         self._outstanding: dict[int, PendingCommand] = {}
         self._waiting: dict[int, list[PendingCommand]] = {}
-        self.finished: list[PendingCommand] = []
         self.retries = 0
         self.unmatched_acks = 0
 
@@ -91,7 +88,6 @@ class CommandManager:
             for old in [self._outstanding.pop(cid, None), *self._waiting.pop(cid, [])]:
                 if old is not None:
                     old.state = CommandState.SUPERSEDED
-                    self.finished.append(old)
             self._outstanding[cid] = pc
         elif cid in self._outstanding:
             self._waiting.setdefault(cid, []).append(pc)
@@ -107,7 +103,6 @@ class CommandManager:
         pc.done_s = t_s
         cid = pc.spec.command_id
         self._outstanding.pop(cid, None)
-        self.finished.append(pc)
         queue = self._waiting.get(cid)
         if queue:
             self._outstanding[cid] = queue.pop(0)
@@ -121,7 +116,7 @@ class CommandManager:
             if pc.state is CommandState.QUEUED:
                 pc.state = CommandState.SENT
                 pc.attempts = 1
-                pc.first_sent_s = pc.last_sent_s = t_s
+                pc.last_sent_s = t_s
                 out.append((pc, 0))
             elif pc.state is CommandState.SENT and t_s - pc.last_sent_s >= self.retry_interval_s:
                 if pc.attempts >= self.max_attempts:
@@ -158,7 +153,6 @@ class CommandManager:
             return None
         res = int(msg.result)
         pc.result = res
-        pc.history.append((t_s, RESULT_NAMES.get(res, str(res))))
         if res == mavlink.MAV_RESULT_IN_PROGRESS:
             pc.state = CommandState.IN_PROGRESS
             pc.last_sent_s = t_s

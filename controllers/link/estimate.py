@@ -109,7 +109,6 @@ class EstimateBuilder:
         self._range: tuple[float, float] | None = None  # (distance_m, time_s)
         self.landed_state = 0
         self._prev_vel: tuple[float, float, float, float] | None = None  # (t, vn, ve, vd)
-        self.last: Estimate | None = None
         self._handlers = {
             "ATTITUDE_QUATERNION": self._on_attitude_quaternion,
             "ATTITUDE": self._on_attitude,
@@ -118,14 +117,8 @@ class EstimateBuilder:
             "EXTENDED_SYS_STATE": self._on_extended_sys_state,
         }
 
-    def on_message(self, msg) -> None:
-        """Feed any non-clock message (unknown types are ignored)."""
-        handler = self._handlers.get(msg.get_type())
-        if handler is not None:
-            handler(msg)
-
     def on_typed(self, mtype: str, msg) -> None:
-        """:meth:`on_message` for a caller that already has ``msg.get_type()``."""
+        """Feed any non-clock message of type ``mtype`` (``msg.get_type()``; unknown: ignored)."""
         handler = self._handlers.get(mtype)
         if handler is not None:
             handler(msg)
@@ -205,5 +198,4 @@ class EstimateBuilder:
         _s_from_range(est, from_range)
         _s_from_imu(est, from_imu)
         _s_landed(est, self.landed_state)
-        self.last = est
         return est

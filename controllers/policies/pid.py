@@ -27,7 +27,7 @@ Yaw: hold ``yaw_sp_rad`` (default: the heading when the policy takes control).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from ..frames import GRAVITY_MPS2
 from .base import AttitudeThrust
@@ -130,9 +130,6 @@ class PidPolicy:
         self.vel_i = [0.0, 0.0]
         self.yaw_sp = 0.0
         self._last_thrust = 0.0
-
-    def with_setpoint(self, **kw) -> PidPolicy:
-        return PidPolicy(replace(self.cfg, **kw))
 
     def reset(self, estimate) -> None:
         self._t_prev = None
