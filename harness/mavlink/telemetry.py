@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 
 from harness.autopilot.commander import Commander
-from harness.autopilot.modes import FlightMode
 from harness.dynamics.state import VehicleState
 from harness.mavlink.wire import Framer, message_type
 from harness.sensors.readings import SensorReadings
@@ -120,24 +119,8 @@ CAPABILITIES = CAP_COMMAND_INT | CAP_PARAM_ENCODE_BYTEWISE | CAP_SET_ATTITUDE_TA
 #: Reported as PX4 v1.15.0 release (major<<24 | minor<<16 | patch<<8 | FIRMWARE_VERSION_TYPE).
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
 
-# base_mode flags
-_CUSTOM = 1
-_AUTO = 4
-_GUIDED = 8
-_STAB = 16
-_MANUAL = 64
+# base_mode flag (the mode's flags come from the autopilot conventions)
 _ARMED = 128
-_BASE_FLAGS: dict[FlightMode, int] = {
-    FlightMode.MANUAL: _CUSTOM | _MANUAL | _STAB,
-    FlightMode.STABILIZED: _CUSTOM | _MANUAL | _STAB,
-    FlightMode.ACRO: _CUSTOM | _MANUAL,
-    FlightMode.ALTCTL: _CUSTOM | _MANUAL | _STAB,
-    FlightMode.POSCTL: _CUSTOM | _MANUAL | _STAB,
-    FlightMode.OFFBOARD: _CUSTOM | _AUTO | _GUIDED | _STAB,
-    FlightMode.HOLD: _CUSTOM | _AUTO | _GUIDED | _STAB,
-    FlightMode.LAND: _CUSTOM | _AUTO | _GUIDED | _STAB,
-    FlightMode.TAKEOFF: _CUSTOM | _AUTO | _GUIDED | _STAB,
-}
 
 #: SYSTEM_TIME.time_unix_usec at now_s = 0 (fixed, so runs are reproducible): 2024-01-01 UTC.
 UNIX_EPOCH_AT_BOOT_US = 1_704_067_200_000_000
@@ -170,9 +153,6 @@ class StreamScheduler:
         self._next_due: dict[int, float] = {}
         self._oneshot: set[int] = set()
         self.order = tuple(m for m in BURST_ORDER if m in self.defaults)
-
-    def supports(self, msg_id: int) -> bool:
-        return msg_id in self.defaults
 
     def set_interval_us(self, msg_id: int, interval_us: float) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics; False for messages we cannot stream."""
