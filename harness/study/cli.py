@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from harness.study.aggregate import RunResult, aggregate, format_report
-from harness.study.runner import run_seed
+from harness.study.runner import read_truth, run_seed, setpoint_alt_m
 
 EXIT_OK, EXIT_USAGE = 0, 2
 
@@ -119,9 +119,15 @@ def run_sweep(
     timeout_s: float | None = None,
     run_plots: bool = False,
     progress: bool = True,
+    setpoint_m: float | None = None,
 ) -> tuple[list[dict], float]:
-    """Run every seed; returns (per-run results sorted by seed, wall time)."""
+    """Run every seed; returns (per-run results sorted by seed, wall time). ``setpoint_m``
+    (:func:`setpoint_alt_m`) is read from the scenario if not given."""
     t0 = time.perf_counter()
+    if setpoint_m is None:
+        from harness.scenario.schema import load_scenario
+
+        setpoint_m = setpoint_alt_m(load_scenario(scenario))
     results: list[dict] = []
     bar = _progress(len(seeds), not progress)
     ok = 0
@@ -134,7 +140,10 @@ def run_sweep(
             bar.set_postfix_str(f"passed {ok}/{len(results)}")
             bar.update(1)
 
-    args = [(str(scenario.resolve()), s, str(out.resolve()), timeout_s, run_plots) for s in seeds]
+    args = [
+        (str(scenario.resolve()), s, str(out.resolve()), timeout_s, run_plots, setpoint_m)
+        for s in seeds
+    ]
     if scheduler:
         client = _dask_client(scheduler)
         try:
@@ -170,15 +179,16 @@ def sweep_command(args: argparse.Namespace) -> int:
         out = Path("runs") / f"sweep-{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.seed0, args.seed0 + args.runs))
+    setpoint = setpoint_alt_m(sc)
     if getattr(args, "rescan", False):
-        results, wall = rescan(args.scenario, out)
+        results, wall = rescan(out, setpoint)
         seeds = [r["seed"] for r in results]
     else:
         results, wall = run_sweep(
             args.scenario, seeds, out, workers=args.workers, scheduler=args.scheduler,
             timeout_s=args.timeout, run_plots=args.run_plots, progress=not args.no_progress,
+            setpoint_m=setpoint,
         )  # fmt: skip
-    setpoint = float(sc.setpoints.alt_m[0])
     figures: list[str] = []
     if not args.no_figures:
         try:
@@ -199,11 +209,10 @@ def sweep_command(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def rescan(scenario: Path, out: Path) -> tuple[list[dict], float]:
+def rescan(out: Path, setpoint_m: float | None) -> tuple[list[dict], float]:
     """Re-judge the runs in ``out/seed-NNNN`` (results as :func:`run_sweep`; the wall time is
     the sum of the runs' own wall times, or that of the old sweep.json)."""
     from harness.study.aggregate import result_from_summary
-    from harness.study.runner import _setpoint, read_truth
 
     results = []
     for d in sorted(Path(out).glob("seed-*")):
@@ -213,9 +222,8 @@ def rescan(scenario: Path, out: Path) -> tuple[list[dict], float]:
         summary = json.loads(summary_path.read_text())
         seed = int(summary.get("seed", d.name.split("-")[-1]))
         r = result_from_summary(
-            summary, seed, str(d), truth=read_truth(d / "truth.csv"),
-            setpoint_m=_setpoint(summary, Path(scenario)),
-        )  # fmt: skip
+            summary, seed, str(d), truth=read_truth(d / "truth.csv"), setpoint_m=setpoint_m
+        )
         results.append(r.to_json())
     wall = sum(r["wall_time_s"] or 0.0 for r in results)
     old = Path(out) / "sweep.json"

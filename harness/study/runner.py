@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.scenario.metrics import read_csv_columns
+from harness.scenario.schema import Scenario
 from harness.study.aggregate import RunResult, result_from_summary
 
 
@@ -38,14 +39,9 @@ def read_truth(
     return {c: cols[c] for c in columns if c in cols and cols[c].dtype.kind == "f"}
 
 
-def _setpoint(summary: dict, scenario_path: Path) -> float | None:
-    try:
-        from harness.scenario.schema import load_scenario
-
-        sc = load_scenario(scenario_path)
-        return float(sc.setpoints.alt_m[0])
-    except Exception:
-        return None
+def setpoint_alt_m(scenario: Scenario) -> float:
+    """The altitude setpoint the failure classification and the figures measure against."""
+    return float(scenario.setpoints.alt_m[0])
 
 
 def run_seed(
@@ -54,8 +50,10 @@ def run_seed(
     out: str,
     timeout_s: float | None = None,
     plots: bool = False,
+    setpoint_m: float | None = None,
 ) -> dict:
-    """Run ``scenario`` with ``seed`` into ``out/seed-NNNN``; returns ``RunResult.to_json()``."""
+    """Run ``scenario`` with ``seed`` into ``out/seed-NNNN``; returns ``RunResult.to_json()``
+    (``setpoint_m``: :func:`setpoint_alt_m` of the scenario, for the failure classification)."""
     from harness.runner.cli import run_command
 
     d = run_dir(Path(out), seed)
@@ -84,8 +82,6 @@ def run_seed(
         ).to_json()  # fmt: skip
     summary = json.loads(summary_path.read_text())
     truth = read_truth(d / "truth.csv")
-    res = result_from_summary(
-        summary, seed, str(d), truth=truth, setpoint_m=_setpoint(summary, Path(scenario))
-    )
+    res = result_from_summary(summary, seed, str(d), truth=truth, setpoint_m=setpoint_m)
     res.wall_time_s = wall
     return res.to_json()
