@@ -7,7 +7,8 @@ import random
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from controllers.link.connection import DatagramParser, mavlink
+from controllers.link.connection import mavlink
+from controllers.link.datagram import DatagramParser
 
 
 def _mav(system: int = 1, component: int = 1):
@@ -138,11 +139,9 @@ def test_setpoint_framer_sends_pymavlink_bytes():
         )  # fmt: skip
 
 
-def test_harness_decode_datagram_matches_pymavlink():
-    """The vehicle's copy of the decoder (harness.mavlink.wire), on the common dialect."""
+def test_decoder_on_the_vehicles_dialect_matches_pymavlink():
+    """The same decoder as the vehicle's endpoint uses it: on the v20 common dialect."""
     from pymavlink.dialects.v20 import common
-
-    from harness.mavlink.wire import decode_datagram
 
     tx = common.MAVLink(None, srcSystem=255, srcComponent=190)
     frames = [
@@ -159,9 +158,10 @@ def test_harness_decode_datagram_matches_pymavlink():
     ref = common.MAVLink(None, srcSystem=1, srcComponent=1)
     fast = common.MAVLink(None, srcSystem=1, srcComponent=1)
     ref.robust_parsing = fast.robust_parsing = True
+    decoder = DatagramParser(fast)
     for d in [burst, *frames, bytes(bad), burst[:-3], *noise, frames[0] + noise[0] + frames[1]]:
         want = ref.parse_buffer(d) or []
-        got = decode_datagram(fast, d)
+        got = decoder.parse(d)
         assert len(got) == len(want)
         for a, b in zip(got, want, strict=True):
             _same(a, b)

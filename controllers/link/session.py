@@ -46,12 +46,12 @@ from .commands import CommandManager, CommandState, PendingCommand
 from .connection import (
     DEFAULT_SOURCE_COMPONENT,
     DEFAULT_SOURCE_SYSTEM,
-    DatagramParser,
     LinkOpenError,
     SetpointFramer,
     mavlink,
     open_connection,
 )
+from .datagram import DatagramParser
 from .estimate import Estimate, EstimateBuilder
 from .flavor import AutopilotFlavor, CommandSpec, UnsupportedAutopilotError, flavor_for, interval_us
 from .safety import SafetyLimits, SafetyMonitor, prearm_ok

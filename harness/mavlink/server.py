@@ -39,6 +39,7 @@ from collections.abc import Iterable
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from controllers.link.datagram import DatagramParser
 from harness.autopilot.commander import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -57,7 +58,7 @@ from harness.mavlink import telemetry as tm
 from harness.mavlink.links import Link
 from harness.mavlink.telemetry import StreamScheduler, TelemetryEncoder
 from harness.mavlink.urls import DEFAULT_LINK_URLS, open_link
-from harness.mavlink.wire import Framer, decode_datagram, signing_timestamp_now
+from harness.mavlink.wire import Framer, signing_timestamp_now
 from harness.sensors.readings import SensorReadings
 
 log = logging.getLogger(__name__)
@@ -156,7 +157,7 @@ class VehicleServer:
         except Exception:
             self.close()
             raise
-        self._parsers = [self._make_parser() for _ in self.links]
+        self._parsers = [DatagramParser(self._make_parser()) for _ in self.links]
         self.framer = Framer(system_id, component_id, signing_key)
         #: PX4 or ArduPilot dialect (harness.autopilot.conventions), from the commander
         self.conventions = self.commander.conventions
@@ -221,10 +222,11 @@ class VehicleServer:
         """Read and dispatch all pending input (never blocks). Returns setpoints accepted."""
         self._now_s = now_s
         n = 0
-        for link, parser in zip(self.links, self._parsers, strict=True):
+        for link, decoder in zip(self.links, self._parsers, strict=True):
             datagram = link.kind in ("udpin", "udpout")
             for chunk in link.recv():
-                n += self._feed(link, parser, chunk)
+                n += self._feed(link, decoder, chunk)
+                parser = decoder.mav
                 if datagram and parser.buf_len() > 0:
                     # a MAVLink frame never spans UDP datagrams: drop the truncated rest
                     self.stats["malformed"] += 1
@@ -234,18 +236,18 @@ class VehicleServer:
                     parser.have_prefix_error = False
         return n
 
-    def _feed(self, link: Link, parser: mavlink.MAVLink, chunk: bytes) -> int:
+    def _feed(self, link: Link, decoder: DatagramParser, chunk: bytes) -> int:
         st = self.stats
         st["rx_bytes"] += len(chunk)
         try:
             if link.kind in ("udpin", "udpout"):  # whole datagrams: the fast decoder
-                msgs = decode_datagram(parser, chunk)
+                msgs = decoder.parse(chunk)
             else:
-                msgs = parser.parse_buffer(chunk)
+                msgs = decoder.mav.parse_buffer(chunk)
         except Exception:  # pymavlink should not raise with robust_parsing; never trust it
             st["parser_errors"] += 1
-            idx = self._parsers.index(parser)
-            self._parsers[idx] = self._make_parser()
+            idx = self._parsers.index(decoder)
+            self._parsers[idx] = DatagramParser(self._make_parser())
             return 0
         if not msgs:
             return 0
