@@ -79,20 +79,20 @@ class AxisKalman:
             self.p[:, 0, 0] = std**2
             self.initialised = True
             return
-        for i in range(3):
-            s = self.p[i, 0, 0] + std[i] ** 2
-            k = self.p[i, :, 0] / s
-            self.x[i] += k * (z[i] - self.x[i, 0])
-            self.p[i] -= np.outer(k, self.p[i, 0, :])
+        self._update(0, z, std)
 
     def update_velocity(self, z: np.ndarray, std: np.ndarray) -> None:
         if not self.initialised:
             return
+        self._update(1, z, std)
+
+    def _update(self, j: int, z: np.ndarray, std: np.ndarray) -> None:
+        """Scalar Kalman update of state ``j`` (0 position, 1 velocity) on every axis."""
         for i in range(3):
-            s = self.p[i, 1, 1] + std[i] ** 2
-            k = self.p[i, :, 1] / s
-            self.x[i] += k * (z[i] - self.x[i, 1])
-            self.p[i] -= np.outer(k, self.p[i, 1, :])
+            s = self.p[i, j, j] + std[i] ** 2
+            k = self.p[i, :, j] / s
+            self.x[i] += k * (z[i] - self.x[i, j])
+            self.p[i] -= np.outer(k, self.p[i, j, :])
 
 
 class VisionStateSource:
