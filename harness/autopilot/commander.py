@@ -36,6 +36,7 @@ from harness.autopilot.params import (
     OBL_ACT_TERMINATE,
     ParameterTable,
 )
+from harness.dynamics.frames import euler_from_quat
 from harness.dynamics.state import (
     IDLE_COMMAND,
     AttitudeMode,
@@ -116,14 +117,6 @@ class ManualSetpoint:
     y: float
     z: float
     r: float
-
-
-def quat_to_euler(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    s = 2.0 * (w * y - z * x)
-    pitch = math.asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s)
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 def _finite(*values: float) -> bool:
@@ -455,7 +448,7 @@ class Commander:
                 clamped = True
                 thrust = _clamp(thrust, 0.0, 1.0)
         if use_att:
-            roll, pitch, yaw = quat_to_euler(w, x, y, z)
+            roll, pitch, yaw = euler_from_quat(w, x, y, z)
             cmd = InnerLoopCommand(
                 roll_rad=roll,
                 pitch_rad=pitch,

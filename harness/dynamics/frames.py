@@ -56,14 +56,19 @@ def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     )
 
 
-def quat_to_euler(q) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) -> (roll, pitch, yaw) [rad], yaw in [-pi, pi]."""
-    w, x, y, z = (float(c) for c in q)
+def euler_from_quat(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Unit quaternion components -> (roll, pitch, yaw) [rad] as floats (no array: hot paths)."""
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     s = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
     pitch = math.asin(s)
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
+    return roll, pitch, yaw
+
+
+def quat_to_euler(q) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) -> (roll, pitch, yaw) [rad], yaw in [-pi, pi]."""
+    w, x, y, z = (float(c) for c in q)
+    return np.array(euler_from_quat(w, x, y, z))
 
 
 def quat_to_dcm(q) -> np.ndarray:
