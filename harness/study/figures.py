@@ -29,11 +29,15 @@ def _plt():
     return plt
 
 
-def _events(run: Path) -> list[dict]:
+def _summary(run: Path) -> dict | None:
     try:
-        return json.loads((run / "summary.json").read_text()).get("events", [])
+        return json.loads((run / "summary.json").read_text())
     except (OSError, ValueError):
-        return []
+        return None
+
+
+def _events(run: Path) -> list[dict]:
+    return (_summary(run) or {}).get("events", [])
 
 
 def _perturbations(events: list[dict]) -> list[tuple[float, float]]:
@@ -47,14 +51,17 @@ def _perturbations(events: list[dict]) -> list[tuple[float, float]]:
 
 
 def _test_start(run: Path) -> float | None:
-    try:
-        s = json.loads((run / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-    for c in s.get("criteria", []):
+    for c in (_summary(run) or {}).get("criteria", []):
         if c.get("metric") == "rmse_alt_m" and c.get("window_s"):
             return float(c["window_s"][0])
     return None
+
+
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def fig2_learning(run: Path, out: Path, setpoint_m: float) -> Path | None:
@@ -79,11 +86,7 @@ def fig2_learning(run: Path, out: Path, setpoint_m: float) -> Path | None:
         if t0 is not None:
             a.axvline(t0, color="g", lw=0.8)
     fig.suptitle(f"Fig. 2: a learning run ({run.name}); green: learning clamped, test starts")
-    fig.tight_layout()
-    path = out / "fig2_learning.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out / "fig2_learning.png")
 
 
 def fig3_test(run: Path, out: Path, setpoint_m: float) -> Path | None:
@@ -101,11 +104,7 @@ def fig3_test(run: Path, out: Path, setpoint_m: float) -> Path | None:
     ax.set_xlabel("time [s]")
     ax.set_ylabel("altitude [m]")
     ax.set_title(f"Fig. 3: test of {run.name}; red: controller halted (last command held)")
-    fig.tight_layout()
-    path = out / "fig3_test.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out / "fig3_test.png")
 
 
 def fig4_pca(run: Path, out: Path) -> Path | None:
@@ -131,11 +130,7 @@ def fig4_pca(run: Path, out: Path) -> Path | None:
     ax.set_xlabel("PC 1")
     ax.set_ylabel("PC 2")
     ax.set_title("Fig. 4: reservoir states in the test\n(red: halts and 3 s after)", fontsize=10)
-    fig.tight_layout()
-    path = out / "fig4_pca.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out / "fig4_pca.png")
 
 
 def fig5_runs(
@@ -173,11 +168,7 @@ def fig5_runs(
     ax[1].set_yscale("log" if np.nanmax(y, initial=0) > 10 * np.nanmin(y, initial=1) else "linear")
     ax[1].set_xlabel("run (x: failed)")
     ax[1].set_ylabel("test RMSE [m]")
-    fig.tight_layout()
-    path = out / "fig5_runs.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out / "fig5_runs.png")
 
 
 def write_figures(results: list[dict], out: Path, setpoint_m: float) -> list[Path]:
