@@ -11,6 +11,8 @@ import numpy as np
 
 from harness.scenario.metrics import MissingData, RunData
 
+XLABEL = "sim time [s]"
+
 
 def _figure(nrows: int = 1, height: float = 4.0) -> tuple[Any, Any]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -44,7 +46,19 @@ def _mark_events(
         ax.axvline(t, color="0.4", ls=":", lw=1, label=label)
 
 
-def _legend(ax: Any) -> None:
+def _finish(
+    ax: Any,
+    ylabel: str,
+    events: Sequence[dict[str, Any]],
+    truth_marks: Sequence[tuple[float, str]],
+    xlabel: str | None = None,
+) -> None:
+    """Events marked, labels, grid and legend: what every axis of every plot gets."""
+    _mark_events(ax, events, truth_marks)
+    if xlabel:
+        ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize="small")
 
@@ -87,11 +101,7 @@ def write_plots(
     if other is not None:
         name = "up from start point" if data.alt_reference == "agl" else "height above ground"
         ax.plot(t, other, lw=0.8, alpha=0.6, label=name)
-    _mark_events(ax, events, marks)
-    ax.set_xlabel("sim time [s]")
-    ax.set_ylabel("altitude [m]")
-    ax.grid(True, alpha=0.3)
-    _legend(ax)
+    _finish(ax, "altitude [m]", events, marks, XLABEL)
     save(fig, "altitude")
 
     # thrust
@@ -103,11 +113,7 @@ def write_plots(
         m = _col(data, f"motor{k}_norm")
         if m is not None:
             ax.plot(t, m, lw=0.7, alpha=0.7, label=f"motor {k}")
-    _mark_events(ax, events, marks)
-    ax.set_xlabel("sim time [s]")
-    ax.set_ylabel("normalised [0..1]")
-    ax.grid(True, alpha=0.3)
-    _legend(ax)
+    _finish(ax, "normalised [0..1]", events, marks, XLABEL)
     save(fig, "thrust")
 
     # attitude
@@ -123,11 +129,8 @@ def write_plots(
         c = _col(data, cmd)
         if c is not None:
             ax.plot(t, np.degrees(c), ls="--", lw=0.8, label="command")
-        _mark_events(ax, events, marks)
-        ax.set_ylabel(f"{name.split('_')[0]} [deg]")
-        ax.grid(True, alpha=0.3)
-        _legend(ax)
-    axes[-1].set_xlabel("sim time [s]")
+        _finish(ax, f"{name.split('_')[0]} [deg]", events, marks)
+    axes[-1].set_xlabel(XLABEL)
     save(fig, "attitude")
 
     # lateral position
@@ -137,10 +140,7 @@ def write_plots(
         if v is not None:
             ax.plot(t, v, label=name.split("_")[0])
         ax.step(t, sp, where="post", color="k", ls="--", lw=1, label="setpoint")
-        _mark_events(ax, events, marks)
-        ax.set_ylabel(f"{name.split('_')[0]} [m]")
-        ax.grid(True, alpha=0.3)
-        _legend(ax)
-    axes[-1].set_xlabel("sim time [s]")
+        _finish(ax, f"{name.split('_')[0]} [m]", events, marks)
+    axes[-1].set_xlabel(XLABEL)
     save(fig, "lateral")
     return written
