@@ -66,7 +66,8 @@ class VehiclePlugin:
         close()
 
     A plugin gets the vehicle in :meth:`attach` (FDM, sensors, commander, server, truth
-    recorder). Plugins must not import ``controllers``.
+    recorder). Plugins must not import ``controllers``. The vehicle binds the hooks a plugin's
+    class overrides once, after :meth:`attach`; hooks it does not override are never called.
     """
 
     def attach(self, vehicle: SimulatedVehicle) -> None:
@@ -176,6 +177,16 @@ class SimulatedVehicle:
         self.plugins = tuple(config.plugins)
         for plugin in self.plugins:
             plugin.attach(self)
+        # Per-tick hooks, bound once, of the plugins that override them (a base-class no-op
+        # costs a call per tick for nothing). Readings and estimate stay paired per plugin.
+        self._tick_start_hooks = _hooks(self.plugins, "on_tick_start")
+        self._filter_io_hooks = tuple(
+            (p.filter_readings, p.filter_estimate)
+            for p in self.plugins
+            if _overrides(p, "filter_readings") or _overrides(p, "filter_estimate")
+        )
+        self._before_publish_hooks = _hooks(self.plugins, "before_publish")
+        self._filter_command_hooks = _hooks(self.plugins, "filter_command")
 
     # -- wiring ---------------------------------------------------------------------------------
 
@@ -212,18 +223,17 @@ class SimulatedVehicle:
         The autopilot (commander, telemetry) sees the *estimate*, like PX4 sees EKF2's output;
         only the crash detector and the truth log see ground truth.
         """
-        plugins = self.plugins
-        for plugin in plugins:
-            plugin.on_tick_start(now_s, truth)
+        for on_tick_start in self._tick_start_hooks:
+            on_tick_start(now_s, truth)
         readings = self.sensors.sample(truth)
         estimate = self.sensors.estimate(truth)
-        for plugin in plugins:
-            readings = plugin.filter_readings(now_s, readings)
-            estimate = plugin.filter_estimate(now_s, estimate)
+        for filter_readings, filter_estimate in self._filter_io_hooks:
+            readings = filter_readings(now_s, readings)
+            estimate = filter_estimate(now_s, estimate)
         self.server.poll(now_s)
         self.commander.update(now_s, estimate, crashed)
-        for plugin in plugins:
-            plugin.before_publish(now_s, truth, estimate)
+        for before_publish in self._before_publish_hooks:
+            before_publish(now_s, truth, estimate)
         self.server.publish(now_s, estimate, readings, crashed)
         self._last_io = (estimate, readings)
         return estimate
@@ -261,8 +271,8 @@ class SimulatedVehicle:
                 if lockstep and not last_tick:
                     engaged = self._lockstep_wait(now_s, engaged, wait_first, timeout_s)
                 command = self.commander.inner_loop_command(now_s, estimate)
-                for plugin in self.plugins:
-                    command = plugin.filter_command(now_s, command)
+                for filter_command in self._filter_command_hooks:
+                    command = filter_command(now_s, command)
                 if self.truth is not None:
                     pending_row = (state, command, crashed, self._flags(crashed))
                 if last_tick:
@@ -362,6 +372,15 @@ class SimulatedVehicle:
             self.truth.close()
         if self.tlog is not None:
             self.tlog.close()
+
+
+def _overrides(plugin, hook: str) -> bool:
+    """Whether ``plugin`` has its own ``hook`` (plugins may also be duck-typed, not subclasses)."""
+    return getattr(type(plugin), hook) is not getattr(VehiclePlugin, hook)
+
+
+def _hooks(plugins: tuple, hook: str) -> tuple:
+    return tuple(getattr(p, hook) for p in plugins if _overrides(p, hook))
 
 
 def install_signal_handlers(vehicle: SimulatedVehicle) -> None:
