@@ -113,16 +113,16 @@ def run_command(
     if out.exists() and not out.is_dir():
         _err(f"--out {out}: exists and is not a directory")
         return EXIT_USAGE
-    if out.is_dir() and (out / "summary.json").exists():
+    paths = RunPaths(out)
+    if out.is_dir() and paths.summary_json.exists():
         # a fresh run must not mix with the artefacts of an older one
-        for stale in ("summary.json", "truth.csv", "controller.csv", "vehicle.tlog"):
-            (out / stale).unlink(missing_ok=True)
+        for stale in (paths.summary_json, paths.truth_csv, paths.controller_csv, paths.tlog):
+            stale.unlink(missing_ok=True)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         _err(f"--out {out}: {exc.strerror or exc}")
         return EXIT_USAGE
-    paths = RunPaths(out)
     started = now_utc()
     quiet = getattr(args, "no_progress", False)
     try:

@@ -42,6 +42,11 @@ class RunPaths:
         return self.out_dir / "truth.csv"
 
     @property
+    def step_latency_csv(self) -> Path:
+        """Written by the vehicle beside truth.csv in lockstep runs (harness/events/engine.py)."""
+        return self.truth_csv.with_name("step_latency.csv")
+
+    @property
     def controller_csv(self) -> Path:
         return self.out_dir / "controller.csv"
 

@@ -11,6 +11,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from harness.runner.launcher import LaunchResult, RunPaths
 from harness.scenario.criteria import CriterionResult
 from harness.scenario.metrics import (
@@ -48,28 +50,24 @@ class Evaluation:
         return self.problem is None and all(r.passed for r in self.criteria)
 
 
+def _read_optional_csv(path: Path) -> dict[str, np.ndarray] | None:
+    """A log the metrics can do without: ``None`` if it is missing or unreadable."""
+    if not path.is_file():
+        return None
+    try:
+        return read_csv_columns(path)
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
 def load_run_data(scenario: Scenario, paths: RunPaths) -> RunData:
-    truth = read_csv_columns(paths.truth_csv)
-    controller = None
-    if paths.controller_csv.is_file():
-        try:
-            controller = read_csv_columns(paths.controller_csv)
-        except (OSError, UnicodeDecodeError):
-            controller = None
-    latency = None
-    latency_csv = paths.truth_csv.with_name("step_latency.csv")
-    if latency_csv.is_file():
-        try:
-            latency = read_csv_columns(latency_csv)
-        except (OSError, UnicodeDecodeError):
-            latency = None
     return RunData(
-        truth,
+        read_csv_columns(paths.truth_csv),
         scenario.metric_setpoints,
         scenario.duration_s,
-        controller,
+        _read_optional_csv(paths.controller_csv),
         alt_reference=scenario.alt_reference,
-        vehicle_latency=latency,
+        vehicle_latency=_read_optional_csv(paths.step_latency_csv),
     )
 
 
