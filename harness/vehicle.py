@@ -159,7 +159,13 @@ class SimulatedVehicle:
         self._wire_sim_params()
         self.commander = Commander(self.params, conventions=conventions)
         self.clock = SimClock(config.clock)
-        self.truth = TruthRecorder(config.truth_csv) if config.truth_csv else None
+        #: recordings are flushed once per second of simulation time
+        self._ticks_per_s = max(1, round(config.clock.control_hz))
+        self.truth = (
+            TruthRecorder(config.truth_csv, flush_every=self._ticks_per_s)
+            if config.truth_csv
+            else None
+        )
         self.tlog = TlogWriter(config.tlog) if config.tlog else None
         self.server = VehicleServer(
             list(config.links),
@@ -264,6 +270,8 @@ class SimulatedVehicle:
                 if pending_row is not None:
                     self._record(*pending_row)
                     pending_row = None
+                if self.tlog is not None and clock.tick % self._ticks_per_s == 0:
+                    self.tlog.flush()
                 if self._progress is not None and now_s >= next_progress_s:
                     self._report_progress(now_s, wall_start)
                     next_progress_s += 1.0
@@ -354,8 +362,6 @@ class SimulatedVehicle:
         self.truth.record(
             state, command, armed=armed, mode=mode, offboard_signal=offboard_signal, crashed=crashed
         )
-        if self.tlog is not None and self.clock.tick % 36 == 0:
-            self.tlog.flush()
 
     def _report_progress(self, now_s: float, wall_start: float) -> None:
         assert self._progress is not None
