@@ -154,7 +154,6 @@ class RunData:
     setpoints: SetpointSchedule
     duration_s: float
     controller: dict[str, np.ndarray] | None = None
-    events: list[dict[str, Any]] = field(default_factory=list)
     #: what setpoint altitudes mean: "agl" = height of the CG above ground (truth ``agl_m``, what
     #: ``fly pid --setpoint-alt`` holds), "origin" = up from the start point (truth ``alt_m``)
     alt_reference: str = "agl"
@@ -162,26 +161,6 @@ class RunData:
     #: from each telemetry burst to the controller's answer, a fallback for controllers that do
     #: not log their own step latency
     vehicle_latency: dict[str, np.ndarray] | None = None
-
-    @classmethod
-    def from_files(
-        cls,
-        truth_csv: Path,
-        setpoints: SetpointSchedule,
-        duration_s: float,
-        controller_csv: Path | None = None,
-        alt_reference: str = "agl",
-    ) -> RunData:
-        controller = None
-        if controller_csv is not None and Path(controller_csv).is_file():
-            controller = read_csv_columns(controller_csv)
-        return cls(
-            read_csv_columns(truth_csv),
-            setpoints,
-            duration_s,
-            controller,
-            alt_reference=alt_reference,
-        )
 
     def column(self, *names: str) -> np.ndarray:
         for name in names:

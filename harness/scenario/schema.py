@@ -362,9 +362,6 @@ class Scenario:
     def metric_setpoints(self) -> SetpointSchedule:
         return self.reference if self.reference is not None else self.setpoints
 
-    def event_spans(self) -> list[tuple[float, float]]:
-        return [(e.t_s, e.end_s) for e in self.events]
-
 
 # --------------------------------------------------------------------------------------------
 # Locating keys in the source (tomllib gives values, not positions)
