@@ -459,7 +459,8 @@ class EventEngine:
         return estimate
 
     def before_publish(self, now_s: float, truth: VehicleState, estimate: VehicleState) -> None:
-        self._t_burst = time.perf_counter()
+        if self._latency is not None:  # the burst's wall time, only when step latency is logged
+            self._t_burst = time.perf_counter()
 
     def filter_command(self, now_s: float, command: InnerLoopCommand) -> InnerLoopCommand:
         for inj in self.active:
