@@ -73,6 +73,7 @@ class SimClock:
     def __init__(self, config: ClockConfig, wall_clock=time.monotonic, sleep=time.sleep) -> None:
         self.config = config
         self.tick = 0
+        self._tick_s = config.tick_s  # the config is frozen; now_s is read many times per tick
         self._wall = wall_clock
         self._sleep = sleep
         self._pace_origin_wall_s = wall_clock()
@@ -81,7 +82,7 @@ class SimClock:
 
     @property
     def now_s(self) -> float:
-        return self.tick * self.config.tick_s
+        return self.tick * self._tick_s
 
     def advance(self) -> float:
         self.tick += 1
@@ -106,6 +107,3 @@ class SimClock:
             self.max_lag_s = max(self.max_lag_s, lag)
             if lag > 1.0:  # more than a second behind: re-anchor rather than burst to catch up
                 self.restart_pacing()
-
-    def wall_s(self) -> float:
-        return self._wall()
