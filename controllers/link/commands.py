@@ -55,6 +55,17 @@ class PendingCommand:
         return RESULT_NAMES.get(self.result, str(self.result))
 
 
+def send_command(
+    mav, target_system: int, target_component: int, spec: CommandSpec, confirmation: int = 0
+) -> None:
+    """One COMMAND_LONG of ``spec`` on ``mav`` (a pymavlink MAVLink object)."""
+    p = spec.params
+    mav.command_long_send(
+        target_system, target_component, spec.command_id, confirmation,
+        p[0], p[1], p[2], p[3], p[4], p[5], p[6],
+    )  # fmt: skip
+
+
 class CommandManager:
     """Tracks outstanding commands; see module docstring.
 
@@ -137,11 +148,7 @@ class CommandManager:
         """Send every due command on ``conn`` (a mavutil connection); return what was sent."""
         sent = []
         for pc, confirmation in self.due(t_s):
-            p = pc.spec.params
-            conn.mav.command_long_send(
-                self.target_system, self.target_component, pc.spec.command_id, confirmation,
-                p[0], p[1], p[2], p[3], p[4], p[5], p[6],
-            )  # fmt: skip
+            send_command(conn.mav, self.target_system, self.target_component, pc.spec, confirmation)
             sent.append(pc)
         return sent
 

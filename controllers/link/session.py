@@ -36,13 +36,14 @@ import sys
 import time
 import traceback
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
 from ..frames import euler_to_quat
 from ..log import CsvLog
 from ..policies.base import AttitudeThrust, Policy
-from .commands import CommandManager, CommandState, PendingCommand
+from .commands import CommandManager, CommandState, PendingCommand, send_command
 from .connection import (
     DEFAULT_SOURCE_COMPONENT,
     DEFAULT_SOURCE_SYSTEM,
@@ -310,31 +311,55 @@ class Session:
             and msg.type != mavlink.MAV_TYPE_GCS
         )
 
-    def _wait_heartbeat(self) -> None:
-        cfg = self.cfg
-        deadline = time.monotonic() + cfg.heartbeat_timeout_wall_s
-        next_hb = 0.0
+    def _wait_wall(
+        self,
+        timeout_wall_s: float,
+        timeout_error: str,
+        first_action_wall_s: float,
+        action: Callable[[], None],
+        read_s: float,
+        handle: Callable[[object], bool],
+    ) -> None:
+        """Start-up wait on the wall clock (no vehicle time yet): read until ``handle(msg)`` is
+        true; ``action()`` after ``first_action_wall_s``, then every wall second; Ctrl-C ->
+        :class:`_AbortError`; ``timeout_wall_s`` -> :class:`_NoVehicleError` (``timeout_error``)."""
+        start = time.monotonic()
+        deadline = start + timeout_wall_s
+        next_action = start + first_action_wall_s
         while True:
             now = time.monotonic()
             if self._stop_request:
                 raise _AbortError(self._stop_request)
             if now >= deadline:
-                raise _NoVehicleError(
-                    f"no autopilot HEARTBEAT on {self.link} within "
-                    f"{cfg.heartbeat_timeout_wall_s:g} s (is the vehicle running and sending to "
-                    "this address? PX4 SITL and `sitl vehicle` send to udp 14540; ArduCopter "
-                    "SITL and `sitl vehicle --flavor ardupilot` listen on tcp 5760: connect "
-                    "tcpout://127.0.0.1:5760)"
-                )
-            if now >= next_hb:  # lets a udpin vehicle learn our address (udpout links)
-                self._send_own_heartbeat()
-                next_hb = now + 1.0
-            for msg in self._read(min(0.2, deadline - now)):
-                if self._is_autopilot_heartbeat(msg):
-                    self._on_first_heartbeat(msg)
+                raise _NoVehicleError(timeout_error)
+            if now >= next_action:
+                action()
+                next_action = now + 1.0
+            for msg in self._read(min(read_s, deadline - now)):
+                if handle(msg):
                     return
-                if msg.get_type() == "BAD_DATA":
-                    self.bad_packets += 1
+
+    def _wait_heartbeat(self) -> None:
+        def handle(msg) -> bool:
+            if self._is_autopilot_heartbeat(msg):
+                self._on_first_heartbeat(msg)
+                return True
+            if msg.get_type() == "BAD_DATA":
+                self.bad_packets += 1
+            return False
+
+        t = self.cfg.heartbeat_timeout_wall_s
+        self._wait_wall(
+            t,
+            f"no autopilot HEARTBEAT on {self.link} within {t:g} s (is the vehicle running and "
+            "sending to this address? PX4 SITL and `sitl vehicle` send to udp 14540; ArduCopter "
+            "SITL and `sitl vehicle --flavor ardupilot` listen on tcp 5760: connect "
+            "tcpout://127.0.0.1:5760)",
+            0.0,
+            self._send_own_heartbeat,  # lets a udpin vehicle learn our address (udpout links)
+            0.2,
+            handle,
+        )
 
     def _on_first_heartbeat(self, msg) -> None:
         self.target_system = msg.get_srcSystem()
@@ -358,32 +383,28 @@ class Session:
 
     def _wait_first_sample(self) -> None:
         """Until the first LOCAL_POSITION_NED; asks for it (wall-clock retries) if not streamed."""
-        cfg = self.cfg
-        start = time.monotonic()
-        deadline = start + cfg.first_sample_timeout_wall_s
-        # an autopilot that streams nothing unasked (ArduPilot) is asked at once
-        next_request = start + (1.0 if self.flavor.streams_by_default else 0.0)
-        while True:
-            now = time.monotonic()
-            if self._stop_request:
-                raise _AbortError(self._stop_request)
-            if now >= deadline:
-                raise _NoVehicleError(
-                    f"vehicle sends HEARTBEAT but no LOCAL_POSITION_NED within "
-                    f"{cfg.first_sample_timeout_wall_s:g} s (no local position estimate?)"
-                )
-            if now >= next_request:  # bootstrap for autopilots that stream nothing unasked
-                self.conn.mav.command_long_send(
-                    self.target_system, self.target_component,
-                    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                    interval_us(cfg.control_rate_hz), 0, 0, 0, 0, 0,
-                )  # fmt: skip
-                self._send_own_heartbeat()
-                next_request = now + 1.0
-            for msg in self._read(0.1):
-                if self._dispatch(msg):
-                    return
+        request = CommandSpec(
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+            (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, interval_us(self.cfg.control_rate_hz),
+             0, 0, 0, 0, 0),
+            "SET_MESSAGE_INTERVAL LOCAL_POSITION_NED",
+        )  # fmt: skip
+
+        def ask() -> None:  # bootstrap for autopilots that stream nothing unasked
+            send_command(self.conn.mav, self.target_system, self.target_component, request)
+            self._send_own_heartbeat()
+
+        t = self.cfg.first_sample_timeout_wall_s
+        self._wait_wall(
+            t,
+            f"vehicle sends HEARTBEAT but no LOCAL_POSITION_NED within {t:g} s "
+            "(no local position estimate?)",
+            # an autopilot that streams nothing unasked (ArduPilot) is asked at once
+            1.0 if self.flavor.streams_by_default else 0.0,
+            ask,
+            0.1,
+            self._dispatch,
+        )
 
     def _loop(self) -> None:
         while self.phase is not Phase.DONE:
@@ -794,11 +815,7 @@ class Session:
         try:
             for spec in self.flavor.land_commands()[:1]:
                 for i in range(3):
-                    p = spec.params
-                    self.conn.mav.command_long_send(
-                        self.target_system, self.target_component, spec.command_id, i,
-                        p[0], p[1], p[2], p[3], p[4], p[5], p[6],
-                    )  # fmt: skip
+                    send_command(self.conn.mav, self.target_system, self.target_component, spec, i)
         except OSError:
             pass
 
