@@ -5,6 +5,7 @@ It plays the part of a controller/ground station in front of a real ``sitl vehic
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import subprocess
@@ -18,6 +19,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2
 
 REPO = Path(__file__).resolve().parents[1]
+_ARM, _SET_MODE = 400, 176  # MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE
 
 
 def free_udp_port() -> int:
@@ -64,6 +66,21 @@ class Peer:
     def send_raw(self, data: bytes) -> None:
         assert self.vehicle_addr is not None
         self.sock.sendto(data, self.vehicle_addr)
+
+    def answer_climb(self, msg, step: int, target_alt_m: float) -> None:
+        """The lockstep tests' controller, answering the ``step``-th LOCAL_POSITION_NED ``msg``:
+        arm at step 5, OFFBOARD at step 8 (sent before the setpoint, as ``fly`` does), then a
+        level SET_ATTITUDE_TARGET echoing its time_boot_ms, thrust from a P loop on the height."""
+        if step == 5:
+            self.send(self.mav.command_long_encode(1, 1, _ARM, 0, 1, *[math.nan] * 6))
+        if step == 8:
+            self.send(self.mav.command_long_encode(1, 1, _SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0))
+        thrust = min(0.9, max(0.0, 0.63 + 0.15 * (target_alt_m + msg.z) + 0.15 * msg.vz))
+        self.send(
+            self.mav.set_attitude_target_encode(
+                msg.time_boot_ms, 1, 1, 0x07, (1, 0, 0, 0), 0, 0, 0, thrust
+            )
+        )
 
     def close(self) -> None:
         self.sock.close()

@@ -7,8 +7,6 @@ LOCAL_POSITION_NED, exactly as ``fly --state-source vision`` does.
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
 pytest.importorskip("cv2")
@@ -16,8 +14,6 @@ pytest.importorskip("cv2")
 from mavpeer import Peer, free_udp_port, start_vehicle
 
 from controllers.vision.sources import SimStreamSource
-
-ARM, SET_MODE = 400, 176
 
 
 def fly_with_camera(tmp_path, camera_toml: str = "", duration_s: float = 3.0):
@@ -42,17 +38,7 @@ def fly_with_camera(tmp_path, camera_toml: str = "", duration_s: float = 3.0):
             steps.append((msg.time_boot_ms, frames, msg))
             if msg.time_boot_ms >= duration_s * 1000:
                 break
-            n = len(steps)
-            if n == 5:
-                peer.send(peer.mav.command_long_encode(1, 1, ARM, 0, 1, *[math.nan] * 6))
-            if n == 8:
-                peer.send(peer.mav.command_long_encode(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0))
-            thrust = min(0.9, max(0.0, 0.63 + 0.15 * (1.0 + msg.z) + 0.15 * msg.vz))
-            peer.send(
-                peer.mav.set_attitude_target_encode(
-                    msg.time_boot_ms, 1, 1, 0x07, (1, 0, 0, 0), 0, 0, 0, thrust
-                )
-            )
+            peer.answer_climb(msg, len(steps), target_alt_m=1.0)
     finally:
         proc.wait(timeout=30)
         peer.close()

@@ -6,13 +6,8 @@ wait for each answer, so the trajectory is a function of the seed alone.
 
 from __future__ import annotations
 
-import math
-
 import pytest
 from mavpeer import Peer, start_vehicle
-
-PX4_OFFBOARD = 6 << 16
-ARM, SET_MODE = 400, 176
 
 
 def fly_climb(tmp_path, name: str, seed: int, duration_s: float = 12.0, noise: bool = False):
@@ -32,16 +27,7 @@ def fly_climb(tmp_path, name: str, seed: int, duration_s: float = 12.0, noise: b
             samples += 1
             if msg.time_boot_ms >= duration_s * 1000:
                 break  # the last tick: the vehicle stops without waiting for an answer
-            if samples == 5:
-                peer.send(peer.mav.command_long_encode(1, 1, ARM, 0, 1, *[math.nan] * 6))
-            if samples == 8:
-                peer.send(peer.mav.command_long_encode(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0))
-            thrust = min(0.9, max(0.0, 0.63 + 0.15 * (1.5 + msg.z) + 0.15 * msg.vz))
-            peer.send(
-                peer.mav.set_attitude_target_encode(
-                    msg.time_boot_ms, 1, 1, 0x07, (1, 0, 0, 0), 0, 0, 0, thrust
-                )
-            )
+            peer.answer_climb(msg, samples, target_alt_m=1.5)
     finally:
         proc.wait(timeout=30)
         peer.close()
