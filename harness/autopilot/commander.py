@@ -199,10 +199,6 @@ class Commander:
         self.controller.reset_integrator()
         self.change_seq += 1
 
-    @property
-    def offboard_signal(self) -> bool:
-        return (self._now_s - self.last_setpoint_s) < self.params["COM_OF_LOSS_T"]
-
     def offboard_signal_at(self, now_s: float) -> bool:
         return (now_s - self.last_setpoint_s) < self.params["COM_OF_LOSS_T"]
 
