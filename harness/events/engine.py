@@ -26,7 +26,7 @@ from harness.autopilot.modes import FlightMode
 from harness.clock import ClockMode
 from harness.dynamics.state import InnerLoopCommand, VehicleState
 from harness.events.channels import CHANNELS, GROUPS
-from harness.events.faults import FAULTS, Bias, Delay, Dropout, Noise, Stuck
+from harness.events.faults import FAULTS
 from harness.events.link import FaultyLink
 from harness.scenario.schema import Event
 from harness.sensors.readings import SensorReadings
@@ -565,22 +565,21 @@ class EventEngine:
             name, channels, garbage_std, wrong_bias = SENSOR_UNITS[unit]
             if instance not in (0, 1):
                 return MAV_RESULT_UNSUPPORTED
-            specs = {
-                TYPE_OFF: (Dropout, "sensor_dropout", {"probability": 1.0}),
-                TYPE_STUCK: (Stuck, "sensor_stuck", {"value": None}),
-                TYPE_GARBAGE: (Noise, "sensor_noise", {"std": garbage_std,
-                                                       "distribution": "uniform"}),
-                TYPE_WRONG: (Bias, "sensor_bias", {"bias": wrong_bias}),
-                TYPE_DELAYED: (Delay, "sensor_delay", {"delay_s": 0.5}),
-                TYPE_INTERMITTENT: (Dropout, "sensor_dropout", {"probability": 0.5}),
-            }  # fmt: skip
+            specs = {  # failure type -> (fault kind, its FAULTS class's parameters)
+                TYPE_OFF: ("sensor_dropout", {"probability": 1.0}),
+                TYPE_STUCK: ("sensor_stuck", {"value": None}),
+                TYPE_GARBAGE: ("sensor_noise", {"std": garbage_std, "distribution": "uniform"}),
+                TYPE_WRONG: ("sensor_bias", {"bias": wrong_bias}),
+                TYPE_DELAYED: ("sensor_delay", {"delay_s": 0.5}),
+                TYPE_INTERMITTENT: ("sensor_dropout", {"probability": 0.5}),
+            }
             if failure_type == TYPE_OK:
                 self._clear_runtime(unit, now_s)
                 self._marks.append(f"inject:{name}:ok")
                 return MAV_RESULT_ACCEPTED
             if failure_type not in specs:
                 return MAV_RESULT_UNSUPPORTED
-            _, kind, params = specs[failure_type]
+            kind, params = specs[failure_type]
             self._clear_runtime(unit, now_s)
             inj = SensorFault(self, params, self._next_runtime_rng(), kind, channels)
             self._start_runtime(unit, inj, now_s)
