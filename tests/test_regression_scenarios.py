@@ -9,12 +9,11 @@ and fails with the failing criteria and process failures from ``summary.json``. 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
 import pytest
+from sitl_cli import sitl_run
 
 ROOT = Path(__file__).resolve().parents[1]
 REGRESSION_DIR = ROOT / "scenarios" / "regression"
@@ -35,11 +34,7 @@ def _params() -> list:
 @pytest.mark.parametrize("scenario", _params())
 def test_regression_scenario(scenario: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    proc = subprocess.run(
-        [sys.executable, "-m", "harness.cli", "run", str(scenario), "--out", str(out),
-         "--no-progress", "--no-plots"],
-        capture_output=True, text=True, timeout=600, cwd=tmp_path,
-    )  # fmt: skip
+    proc = sitl_run(scenario, out, "--no-plots", timeout=600, cwd=tmp_path)
     assert proc.returncode != 2, f"scenario error: {proc.stderr.strip()}"
     summary_path = out / "summary.json"
     assert summary_path.is_file(), proc.stderr[-3000:]

@@ -5,12 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from sitl_cli import sitl_run
 
 from harness.runner.cli import run_command
 from harness.scenario.metrics import mode_names, read_csv_columns
@@ -23,11 +22,7 @@ PLOTS = ("altitude", "thrust", "attitude", "lateral")
 
 def test_sitl_run_pid_hover_passes(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.run(
-        [sys.executable, "-m", "harness.cli", "run", str(PID_HOVER), "--out", str(out),
-         "--no-progress"],
-        capture_output=True, text=True, timeout=240, cwd=tmp_path,
-    )  # fmt: skip
+    proc = sitl_run(PID_HOVER, out, timeout=240, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr + (out / "vehicle.log").read_text()[-2000:]
     for name in ARTEFACTS:
         assert (out / name).stat().st_size > 0, name

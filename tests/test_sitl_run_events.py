@@ -4,8 +4,8 @@ realtime run, where a frozen controller process means a silent link for the vehi
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
+
+from sitl_cli import sitl_run
 
 from harness.scenario.metrics import mode_names, read_csv_columns
 
@@ -35,11 +35,7 @@ def test_controller_stop_freezes_the_process_in_realtime(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(SCENARIO)
     out = tmp_path / "run"
-    proc = subprocess.run(
-        [sys.executable, "-m", "harness.cli", "run", str(path), "--out", str(out),
-         "--no-progress", "--no-plots"],
-        capture_output=True, text=True, timeout=200, cwd=tmp_path,
-    )  # fmt: skip
+    proc = sitl_run(path, out, "--no-plots", timeout=200, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     fired = [(e["type"], e["phase"], e["fired_at_s"]) for e in summary["fired_events"]]
