@@ -8,19 +8,14 @@ the vehicle's ground truth CSV.
 
 from __future__ import annotations
 
-import csv
-import math
 import signal
 import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[1]
-PY = sys.executable
+from flyproc import PY, FlightProcesses, hover_metrics
 
 
 def free_port(kind=socket.SOCK_STREAM) -> int:
@@ -41,12 +36,9 @@ def wait_listening(port: int, proc: subprocess.Popen, timeout_s: float = 30.0) -
     raise AssertionError(f"nothing listens on tcp {port}")
 
 
-class Flight:
+class Flight(FlightProcesses):
     def __init__(self, tmp: Path, flavor: str, clock: str, fly_args=(), vehicle_args=()):
-        self.log = tmp / "fly.csv"
-        self.truth = tmp / "truth.csv"
-        self.fly_out = open(tmp / "fly.out", "w+")  # noqa: SIM115
-        self.veh_out = open(tmp / "vehicle.out", "w+")  # noqa: SIM115
+        self._open(tmp)
         vehicle_cmd = [PY, "-m", "harness.cli", "vehicle", "--flavor", flavor, "--clock", clock,
                        "--noise-free", "--truth-csv", str(self.truth), *vehicle_args]  # fmt: skip
         fly_cmd = [PY, "-m", "controllers.cli", "pid", "--setpoint-alt", "2.0",
@@ -71,47 +63,6 @@ class Flight:
                 [*fly_cmd, "--connect", f"tcpout://127.0.0.1:{port}"], self.fly_out
             )
 
-    @staticmethod
-    def _start(cmd, out) -> subprocess.Popen:
-        return subprocess.Popen(cmd, cwd=REPO, stdout=out, stderr=subprocess.STDOUT)
-
-    def wait_fly(self, timeout: float) -> int:
-        try:
-            return self.fly.wait(timeout=timeout)
-        finally:
-            self.stop_vehicle()
-
-    def stop_vehicle(self) -> None:
-        if self.vehicle.poll() is None:
-            self.vehicle.send_signal(signal.SIGINT)
-            try:
-                self.vehicle.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.vehicle.kill()
-                self.vehicle.wait()
-
-    def close(self) -> None:
-        for p in (self.fly, self.vehicle):
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-        self.fly_out.close()
-        self.veh_out.close()
-
-    @property
-    def output(self) -> str:
-        self.fly_out.flush()
-        self.fly_out.seek(0)
-        return self.fly_out.read()
-
-    def rows(self) -> list[dict]:
-        with open(self.log, newline="") as f:
-            return list(csv.DictReader(f))
-
-    def truth_rows(self) -> list[dict]:
-        with open(self.truth, newline="") as f:
-            return list(csv.DictReader(f))
-
 
 @pytest.fixture
 def flight(tmp_path):
@@ -127,16 +78,6 @@ def flight(tmp_path):
     yield make
     for f in made:
         f.close()
-
-
-def hover_metrics(f: Flight, t_from: float, t_to: float) -> tuple[float, float]:
-    t0 = float(next(r for r in f.rows() if r["phase"] == "flying")["t_s"])
-    win = [r for r in f.truth_rows() if t0 + t_from <= float(r["time_s"]) < t0 + t_to]
-    assert len(win) > 0.9 * 36 * (t_to - t_from)
-    err = [float(r["agl_m"]) - 2.0 for r in win]
-    rmse = math.sqrt(sum(e * e for e in err) / len(err))
-    lat = max(math.hypot(float(r["north_m"]), float(r["east_m"])) for r in win)
-    return rmse, lat
 
 
 EXPECTED = {

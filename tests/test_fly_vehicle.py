@@ -7,79 +7,32 @@ window of the flight; the controller CSV must be complete (one row per step, hea
 
 from __future__ import annotations
 
-import csv
-import math
 import signal
-import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[1]
-PY = sys.executable
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from flyproc import PY, REPO, FlightProcesses, hover_metrics
+from mavpeer import free_udp_port
 
 
-class Flight:
+class Flight(FlightProcesses):
     def __init__(self, tmp: Path, fly_args=(), vehicle_args=(), clock="lockstep"):
         self.port = free_udp_port()
-        self.log = tmp / "fly.csv"
-        self.truth = tmp / "truth.csv"
-        self.fly_out = open(tmp / "fly.out", "w+")  # noqa: SIM115
-        self.veh_out = open(tmp / "vehicle.out", "w+")  # noqa: SIM115
-        self.fly = subprocess.Popen(
+        self._open(tmp)
+        self.fly = self._start(
             [PY, "-m", "controllers.cli", "pid", "--connect", f"udpin://127.0.0.1:{self.port}",
              "--setpoint-alt", "2.0", "--log", str(self.log), *fly_args],
-            cwd=REPO, stdout=self.fly_out, stderr=subprocess.STDOUT,
+            self.fly_out,
         )  # fmt: skip
         time.sleep(0.5)  # let fly bind its port
-        self.vehicle = subprocess.Popen(
+        self.vehicle = self._start(
             [PY, "-m", "harness.cli", "vehicle", "--clock", clock, "--noise-free",
              "--mavlink", f"udpout://127.0.0.1:{self.port}", "--truth-csv", str(self.truth),
              *vehicle_args],
-            cwd=REPO, stdout=self.veh_out, stderr=subprocess.STDOUT,
+            self.veh_out,
         )  # fmt: skip
-
-    def wait_fly(self, timeout: float) -> int:
-        try:
-            return self.fly.wait(timeout=timeout)
-        finally:
-            self.stop_vehicle()
-
-    def stop_vehicle(self) -> None:
-        if self.vehicle.poll() is None:
-            self.vehicle.send_signal(signal.SIGINT)
-            try:
-                self.vehicle.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.vehicle.kill()
-                self.vehicle.wait()
-
-    def close(self) -> None:
-        for p in (self.fly, self.vehicle):
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-        self.fly_out.close()
-        self.veh_out.close()
-
-    @property
-    def output(self) -> str:
-        self.fly_out.flush()
-        self.fly_out.seek(0)
-        return self.fly_out.read()
-
-    def rows(self) -> list[dict]:
-        with open(self.log, newline="") as f:
-            return list(csv.DictReader(f))
 
     def wait_flying(self, t_min: float, timeout: float) -> None:
         """Until the controller log shows >= t_min s of policy control."""
@@ -108,20 +61,6 @@ def flight_factory(tmp_path):
     yield make
     for f in made:
         f.close()
-
-
-def hover_metrics(flight: Flight, t_from: float, t_to: float, north=0.0, east=0.0):
-    """RMSE of truth agl vs 2 m and max horizontal distance, window relative to control start."""
-    rows = flight.rows()
-    t0 = float(next(r for r in rows if r["phase"] == "flying")["t_s"])
-    with open(flight.truth, newline="") as f:
-        truth = list(csv.DictReader(f))
-    win = [r for r in truth if t0 + t_from <= float(r["time_s"]) < t0 + t_to]
-    assert len(win) > 0.9 * 36 * (t_to - t_from)
-    err = [float(r["agl_m"]) - 2.0 for r in win]
-    rmse = math.sqrt(sum(e * e for e in err) / len(err))
-    lat = max(math.hypot(float(r["north_m"]) - north, float(r["east_m"]) - east) for r in win)
-    return rmse, lat
 
 
 def assert_log_complete(flight: Flight) -> list[dict]:
