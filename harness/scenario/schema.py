@@ -85,9 +85,13 @@ CHANNEL_NAMES = (
 def _vehicle_event_types() -> list[EventType]:
     """The perturbations executed by the vehicle (``harness/events``), see docs/scenarios.md."""
     channel = EventParam("choice", default="alt", choices=CHANNEL_NAMES)
-    direction = EventParam(
-        "choice", default="north", choices=("north", "east", "south", "west", "up", "down")
-    )
+    # where a force or gust points: a named direction, or azimuth_deg (horizontal) overriding it
+    heading = {
+        "direction": EventParam(
+            "choice", default="north", choices=("north", "east", "south", "west", "up", "down")
+        ),
+        "azimuth_deg": _f(min=-360.0, max=360.0),
+    }
     link_dir = EventParam("choice", default="both", choices=("both", "to_vehicle", "to_controller"))
     sensor = [
         ("sensor_noise", "additive white noise on a measurement channel",
@@ -130,8 +134,7 @@ def _vehicle_event_types() -> list[EventType]:
             "interval",
             {
                 "force_n": _f(required=True, min=0.0, max=200.0),
-                "direction": direction,
-                "azimuth_deg": _f(min=-360.0, max=360.0),
+                **heading,
             },
         ),
         EventType(
@@ -141,8 +144,7 @@ def _vehicle_event_types() -> list[EventType]:
             "instant",
             {
                 "impulse_ns": _f(required=True, min=0.0, max=50.0),
-                "direction": direction,
-                "azimuth_deg": _f(min=-360.0, max=360.0),
+                **heading,
             },
         ),
         EventType(
@@ -180,8 +182,7 @@ def _vehicle_event_types() -> list[EventType]:
             "either",
             {
                 "magnitude_mps": _f(required=True, min=0.0, max=40.0),
-                "direction": direction,
-                "azimuth_deg": _f(min=-360.0, max=360.0),
+                **heading,
                 "rise_s": _f(0.5, min=0.0),
                 "decay_s": _f(0.5, min=0.0),
             },
