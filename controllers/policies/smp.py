@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..learning.config import HebbianConfig, PrimitiveConfig, ReservoirConfig, ScheduleConfig
 from ..learning.delay import DelayEstimate, bump_sequence, estimate_delay
 from ..learning.primitive import SensorimotorPrimitive, hover_config
 from ..learning.rewards import hover_reward
@@ -35,6 +36,11 @@ from .pid import PidConfig, PidPolicy
 
 _PHASE_CODE = {Phase.WASHOUT: 0.0, Phase.LEARNING: 1.0, Phase.TESTING: 2.0, Phase.DONE: 3.0}
 BUMP_CODE = -1.0
+
+
+def _eta(eta: float | None, n_units: int) -> float:
+    """eta_0 as given, else the quadrotor default 4e-4 x 100 / N (docs/learning.md)."""
+    return 4e-4 * 100.0 / n_units if eta is None else eta
 
 
 @dataclass(frozen=True)
@@ -141,7 +147,7 @@ class SmpPolicy:
         c = self.cfg
         cfg = hover_config(
             n_units=c.n_units, delay_steps=delay_steps, thrust_offset=c.thrust_offset,
-            annealed=c.annealed, eta=4e-4 * 100.0 / c.n_units if c.eta is None else c.eta,
+            annealed=c.annealed, eta=_eta(c.eta, c.n_units),
             sigma=c.sigma, anneal_steps=c.anneal_steps,
             input_scales=c.input_scales, tau=c.tau,
             washout_steps=c.washout_steps, learning_s=c.learning_s, testing_s=c.testing_s,
@@ -151,18 +157,11 @@ class SmpPolicy:
         self.delay_steps = delay_steps
 
     def _make_lateral(self) -> None:
-        from ..learning.config import (
-            HebbianConfig,
-            PrimitiveConfig,
-            ReservoirConfig,
-            ScheduleConfig,
-        )
-
         c = self.cfg
         cfg = PrimitiveConfig(
             reservoir=ReservoirConfig(n_units=c.n_units, n_inputs=6, n_outputs=2, tau=c.tau),
             hebbian=HebbianConfig(
-                eta=4e-4 * 100.0 / c.n_units if c.lateral_eta is None else c.lateral_eta,
+                eta=_eta(c.lateral_eta, c.n_units),
                 exploration_sigma=c.lateral_sigma,
                 delay_steps=2 if c.delay_steps is None else c.delay_steps,
                 anneal_steps=(c.anneal_steps or 4000.0) if c.annealed else None,
