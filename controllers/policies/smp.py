@@ -177,9 +177,10 @@ class SmpPolicy:
         _, lat_rng = self._bump_rng.spawn(2)
         self.lateral_primitive = SensorimotorPrimitive(cfg, lat_rng)
 
-    def _lateral_step(self, est, att: AttitudeThrust, thrust: float) -> AttitudeThrust:
-        """Roll/pitch from the lateral primitive; thrust (PID) passed in. Roll accelerates east,
-        pitch north (negative): each channel is rewarded on its own axis, with no sign prior."""
+    def _lateral_step(self, est, att: AttitudeThrust) -> AttitudeThrust:
+        """Roll/pitch from the lateral primitive; yaw and thrust from the PID's ``att``. Roll
+        accelerates east, pitch north (negative): each channel is rewarded on its own axis, with
+        no sign prior."""
         prim = self.lateral_primitive
         assert prim is not None
         n, e = float(est.pos_ned_m[0]), float(est.pos_ned_m[1])
@@ -190,7 +191,7 @@ class SmpPolicy:
         roll, pitch = prim.step(np.array([n, e, vn, ve, an, ae]), reward)
         if float(est.agl_m) < 0.3:  # on the ground: level (no learning signal there anyway)
             roll = pitch = 0.0
-        return AttitudeThrust(float(roll), float(pitch), att.yaw_rad, thrust)
+        return AttitudeThrust(float(roll), float(pitch), att.yaw_rad, att.thrust_norm)
 
     def reset(self, estimate) -> None:
         self.lateral.reset(estimate)
@@ -205,7 +206,7 @@ class SmpPolicy:
             return cmd, {**signals, "halted": 1.0}
         att, _ = self.lateral.step(est, t_s)
         if self.lateral_primitive is not None:
-            cmd = self._lateral_step(est, att, att.thrust_norm)
+            cmd = self._lateral_step(est, att)
             prim = self.lateral_primitive
             signals = {name: float("nan") for name in self.signal_names}
             signals.update(
