@@ -42,6 +42,10 @@ from typing import TYPE_CHECKING
 
 from harness.autopilot.conventions import (
     MAV_AUTOPILOT_ARDUPILOTMEGA,
+    MODE_FLAG_CUSTOM,
+    MODE_FLAG_GUIDED,
+    MODE_FLAG_MANUAL_INPUT,
+    MODE_FLAG_STABILIZE,
     AutopilotConventions,
 )
 from harness.autopilot.modes import FlightMode
@@ -107,8 +111,6 @@ CANONICAL: dict[FlightMode, int] = {
 }
 #: Modes with MAV_MODE_FLAG_GUIDED_ENABLED in ArduCopter's base_mode.
 _GUIDED_FLAG_MODES = frozenset({AUTO, GUIDED, LOITER, RTL, CIRCLE, POSHOLD, BRAKE, SMART_RTL})
-
-_CUSTOM, _GUIDED_FLAG, _STAB, _MANUAL_INPUT = 1, 8, 16, 64
 
 #: GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust (not a climb rate).
 GUID_OPTIONS_THRUST_AS_THRUST = 1 << 3
@@ -180,9 +182,9 @@ class ArduCopterConventions(AutopilotConventions):
         return CANONICAL[mode]
 
     def base_mode(self, mode: FlightMode, number: int | None = None) -> int:
-        flags = _CUSTOM | _STAB | _MANUAL_INPUT
+        flags = MODE_FLAG_CUSTOM | MODE_FLAG_STABILIZE | MODE_FLAG_MANUAL_INPUT
         if self.custom_mode(mode, number) in _GUIDED_FLAG_MODES:
-            flags |= _GUIDED_FLAG
+            flags |= MODE_FLAG_GUIDED
         return flags
 
     def mode_name(self, mode: FlightMode, number: int | None) -> str:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 
 from harness.autopilot.commander import Commander
+from harness.autopilot.conventions import MODE_FLAG_SAFETY_ARMED
 from harness.dynamics.state import VehicleState
 from harness.mavlink.wire import Framer, message_type
 from harness.sensors.readings import SensorReadings
@@ -118,9 +119,6 @@ CAP_MAVLINK2 = 8192
 CAPABILITIES = CAP_COMMAND_INT | CAP_PARAM_ENCODE_BYTEWISE | CAP_SET_ATTITUDE_TARGET | CAP_MAVLINK2
 #: Reported as PX4 v1.15.0 release (major<<24 | minor<<16 | patch<<8 | FIRMWARE_VERSION_TYPE).
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
-
-# base_mode flag (the mode's flags come from the autopilot conventions)
-_ARMED = 128
 
 #: SYSTEM_TIME.time_unix_usec at now_s = 0 (fixed, so runs are reproducible): 2024-01-01 UTC.
 UNIX_EPOCH_AT_BOOT_US = 1_704_067_200_000_000
@@ -310,7 +308,7 @@ class TelemetryEncoder:
         c = self.commander
         conv = c.conventions  # PX4 or ArduPilot: autopilot id, mode encoding, base_mode flags
         mode, number = c.mode, c.mode_number
-        base = conv.base_mode(mode, number) | (_ARMED if c.armed else 0)
+        base = conv.base_mode(mode, number) | (MODE_FLAG_SAFETY_ARMED if c.armed else 0)
         return self.framer.pack(self._t[HEARTBEAT], conv.custom_mode(mode, number), 2,
                                 conv.mav_autopilot, base, c.system_status, 3)
 
