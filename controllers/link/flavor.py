@@ -424,10 +424,8 @@ def flavor_for(autopilot: int) -> AutopilotFlavor:
     """The flavour for a HEARTBEAT.autopilot value, or :class:`UnsupportedAutopilotError`."""
     cls = FLAVORS.get(autopilot)
     if cls is None:
-        names = {mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot"}
         known = ", ".join(f"{c.name} ({k})" for k, c in FLAVORS.items())
         raise UnsupportedAutopilotError(
-            f"autopilot {names.get(autopilot, '')}({autopilot}) is not supported yet; "
-            f"supported: {known}"
+            f"autopilot ({autopilot}) is not supported yet; supported: {known}"
         )
     return cls()
