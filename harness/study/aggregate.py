@@ -52,6 +52,14 @@ class RunResult:
                 d[k] = None
         return d
 
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> RunResult:
+        """The inverse of :meth:`to_json` (keys that are not fields are ignored)."""
+        out = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
+        if out.get("test_window_s") is not None:
+            out["test_window_s"] = tuple(out["test_window_s"])
+        return cls(**out)
+
 
 TEST_METRICS = ("rmse_alt_m", "rmse_lateral_m")
 

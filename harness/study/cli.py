@@ -244,7 +244,7 @@ def build_sweep_doc(
     figures: list[str],
 ) -> dict[str, Any]:
     """The content of ``sweep.json``."""
-    agg = aggregate([RunResult(**_fields(r)) for r in results], wall_time_s=wall_time_s)
+    agg = aggregate([RunResult.from_json(r) for r in results], wall_time_s=wall_time_s)
     return {
         "scenario": {"name": name, "path": path, "duration_s": duration_s},
         "seeds": [seeds[0], seeds[-1]] if seeds else [],
@@ -254,14 +254,6 @@ def build_sweep_doc(
         "runs": results,
         "figures": figures,
     }
-
-
-def _fields(d: dict) -> dict:
-    keys = RunResult.__dataclass_fields__
-    out = {k: v for k, v in d.items() if k in keys}
-    if out.get("test_window_s") is not None:
-        out["test_window_s"] = tuple(out["test_window_s"])
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
