@@ -26,6 +26,7 @@ from harness.dynamics.frames import (
     M_TO_FT,
     N_TO_LBF,
     ecef_to_ned_matrix,
+    quat_from_euler,
 )
 from harness.dynamics.state import AttitudeMode, InnerLoopCommand, VehicleState, YawMode
 
@@ -337,14 +338,7 @@ class QuadrotorFdm:
         c = self._c_ecef_ned
         x0, y0, z0 = self._ecef0_t
         dx, dy, dz = ex * FT_TO_M - x0, ey * FT_TO_M - y0, ez * FT_TO_M - z0
-        # quaternion body -> NED from JSBSim's ZYX Euler angles
-        cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-        cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-        cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-        w = cr * cp * cy + sr * sp * sy
-        x = sr * cp * cy - cr * sp * sy
-        y = cr * sp * cy + sr * cp * sy
-        z = cr * cp * sy - sr * sp * cy
+        w, x, y, z = quat_from_euler(phi, theta, psi)  # body -> NED from JSBSim's ZYX Euler
         fx, fy, fz = ax * FT_TO_M, ay * FT_TO_M, az * FT_TO_M
         # kinematic acceleration NED = R(q) f + g
         an = (1 - 2 * (y * y + z * z)) * fx + 2 * (x * y - w * z) * fy + 2 * (x * z + w * y) * fz
