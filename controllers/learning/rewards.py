@@ -22,17 +22,6 @@ def hover_reward(accel_up: float, altitude: float, setpoint: float) -> float:
     return float(accel_up) * (1.0 if setpoint - altitude >= 0.0 else -1.0)
 
 
-def axis_reward(accel: np.ndarray, position: np.ndarray, setpoint: np.ndarray) -> np.ndarray:
-    """Per-axis P = a sgn(p_d - p) (lateral stabilisation uses one channel per axis)."""
-    accel = np.asarray(accel, dtype=float)
-    return accel * np.where(np.asarray(setpoint) - np.asarray(position) >= 0.0, 1.0, -1.0)
-
-
-def negative_squared_error(position: float, setpoint: float) -> float:
-    """A dense alternative reward, -(p_d - p)^2 (authors' code: perf = -(z - target)^2)."""
-    return -(float(setpoint - position) ** 2)
-
-
 def rmse(values: np.ndarray, setpoint: float | np.ndarray) -> float:
     """Root-mean-square error of a trajectory against a setpoint (test-phase metric)."""
     values = np.asarray(values, dtype=float)

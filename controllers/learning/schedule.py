@@ -53,6 +53,3 @@ class Schedule:
         (eta_0 / (1 + t/anneal)) and the weight-norm bound are applied by the learner, which
         counts its own learning steps t, so there is one time base for them."""
         return self.hebbian.eta if self.phase(step) is Phase.LEARNING else 0.0
-
-    def time_s(self, step: int) -> float:
-        return step / self.config.control_hz
