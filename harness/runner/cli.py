@@ -17,7 +17,13 @@ from typing import Any
 
 from harness.runner.launcher import LaunchError, ProgressHook, RunPaths, launch
 from harness.runner.plots import write_plots
-from harness.runner.recording import build_summary, evaluate, now_utc, write_summary
+from harness.runner.recording import (
+    build_summary,
+    evaluate,
+    format_value,
+    now_utc,
+    write_summary,
+)
 from harness.scenario.errors import ScenarioError
 from harness.scenario.schema import Scenario, load_scenario, override
 
@@ -158,12 +164,7 @@ def run_command(
 def _report(summary: dict, paths: RunPaths) -> None:
     w = sys.stderr
     for c in summary["criteria"]:
-        value = c["value"]
-        shown = (
-            str(value).lower()
-            if isinstance(value, bool)
-            else (f"{value:.4g}" if value is not None else "n/a")
-        )
+        shown = format_value(c["value"])
         extra = f" ({c['reason']})" if c.get("reason") else ""
         print(f"  {c['verdict'].upper():4}  {c['expr']}   [value {shown}]{extra}", file=w)
     for failure in summary["failures"]:

@@ -184,13 +184,18 @@ def build_summary(
     )
 
 
+def format_value(value: float | bool | None) -> str:
+    """A metric value as the reports show it (``None``: not computed)."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    return "n/a" if value is None else f"{value:.4g}"
+
+
 def _fmt(value: MetricValue) -> str:
     v = value.value
-    if isinstance(v, bool):
-        return str(v).lower()
-    if math.isnan(v):
+    if not isinstance(v, bool) and math.isnan(v):
         return f"n/a: {value.reason}" if value.reason else "n/a"
-    return f"{v:.4g}"
+    return format_value(v)
 
 
 def write_summary(paths: RunPaths, summary: dict[str, Any]) -> None:
