@@ -17,7 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import PrimitiveConfig, from_dict, to_dict
+from .config import (
+    HebbianConfig,
+    PrimitiveConfig,
+    ReservoirConfig,
+    ScheduleConfig,
+    from_dict,
+    to_dict,
+)
 from .hebbian import ExploratoryHebbian
 from .reservoir import Reservoir, read_metadata
 from .schedule import Phase, Schedule
@@ -148,8 +155,6 @@ def hover_config(
     code option): eta_t = eta_0 / (1 + t / 4000) -- the learner's integral-like tracking fades
     during learning so the frozen readout holds the setpoint by itself (test RMSE about halves).
     """
-    from .config import HebbianConfig, ReservoirConfig, ScheduleConfig
-
     return PrimitiveConfig(
         reservoir=ReservoirConfig(n_units=n_units, n_inputs=3, n_outputs=1, tau=tau),
         hebbian=HebbianConfig(
