@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import string
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from toml_text import toml_value
 
 from harness.cli import main as run_main
 from harness.scenario import EVENT_TYPES, ScenarioError, loads_scenario
@@ -128,22 +128,6 @@ def test_sitl_run_exits_2_with_one_line_and_no_traceback(tmp_path, capsys):
 # fuzzing: no input makes the loader raise anything but ScenarioError
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return (
-            "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
-        )
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return "{ " + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
-
-
 KEYS = st.sampled_from(["t_s", "duration_s", "until_s", "type", "params", "label", "x"])
 PARAM_KEYS = st.sampled_from(sorted({p for t in EVENT_TYPES.values() for p in t.params} | {"zz"}))
 SCALARS = st.one_of(
@@ -161,9 +145,9 @@ EVENTS = st.lists(st.dictionaries(KEYS, VALUES, max_size=6), max_size=4)
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(events=EVENTS, duration=SCALARS)
 def test_fuzz_structured_events_never_crash_the_loader(events, duration):
-    text = BASE.replace("duration_s = 30", f"duration_s = {_toml_value(duration)}")
+    text = BASE.replace("duration_s = 30", f"duration_s = {toml_value(duration)}")
     for e in events:
-        text += "[[events]]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in e.items())
+        text += "[[events]]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in e.items())
     try:
         sc = loads_scenario(text, file="f.toml")
     except ScenarioError as exc:

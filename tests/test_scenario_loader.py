@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from toml_text import toml_value
 
 from harness.scenario import ScenarioError, load_scenario, loads_scenario
 
@@ -245,28 +246,6 @@ _values = st.recursive(
 )
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return {"nan": "nan", "inf": "inf", "-inf": "-inf"}.get(repr(v), repr(v))
-    if isinstance(v, str):
-        return (
-            '"'
-            + v.replace("\\", "\\\\")
-            .replace('"', '\\"')
-            .encode("unicode_escape")
-            .decode()
-            .replace("\\\\", "\\")
-            + '"'
-        )
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return "{" + ", ".join(f'"{k}" = {_toml_value(x)}' for k, x in v.items()) + "}"
-
-
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.text(max_size=300))
 def test_fuzz_arbitrary_text_only_raises_scenario_error(text):
@@ -313,7 +292,7 @@ def test_fuzz_structured_documents_only_raise_scenario_error(sections, prefix):
     lines = [prefix]
     for name, is_array, items in sections:
         lines.append(f"[[{name}]]" if is_array else f"[{name}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in items]
+        lines += [f"{k} = {toml_value(v)}" for k, v in items]
     try:
         loads_scenario("\n".join(lines))
     except ScenarioError as exc:
@@ -327,7 +306,7 @@ def test_fuzz_structured_documents_only_raise_scenario_error(sections, prefix):
     )
 )
 def test_fuzz_criteria_only_raise_scenario_error(expr):
-    src = MINIMAL + f"[[criteria]]\nexpr = {_toml_value(expr)}\n"
+    src = MINIMAL + f"[[criteria]]\nexpr = {toml_value(expr)}\n"
     try:
         loads_scenario(src)
     except ScenarioError as exc:
