@@ -34,6 +34,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..link.urls import UrlError, parse_url
+
 MAGIC = b"SMPF"
 HEADER = struct.Struct("<4sBBHIHH")
 KIND_FRAME, KIND_DROP = 0, 1
@@ -293,13 +295,14 @@ class VideoCaptureSource:
 
 
 def parse_udpin(url: str) -> tuple[str, int]:
-    prefix = "udpin://"
-    if not url.startswith(prefix):
+    """(HOST, PORT) of ``udpin://HOST:PORT``, by the rules of the ``--connect`` URLs."""
+    try:
+        link = parse_url(url)
+    except UrlError:
+        link = None
+    if link is None or link.scheme != "udpin" or not url.startswith("udpin://"):
         raise ValueError(f"expected udpin://HOST:PORT, got {url!r}")
-    host, sep, port = url[len(prefix) :].rpartition(":")
-    if not sep or not port.isdigit() or not 0 <= int(port) < 65536:
-        raise ValueError(f"expected udpin://HOST:PORT, got {url!r}")
-    return host or "0.0.0.0", int(port)
+    return link.host, link.port
 
 
 def open_source(spec: str, camera: CameraModel | None = None, latency_s: float = 0.0):
