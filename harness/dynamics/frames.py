@@ -18,6 +18,8 @@ N_TO_LBF = 1.0 / LBF_TO_N
 KG_TO_LB = 1.0 / 0.45359237
 LB_TO_KG = 0.45359237
 STANDARD_GRAVITY_MPS2 = 9.80665
+#: WGS-84 equatorial radius: metres <-> degrees for the small offsets of sensor/estimate errors
+EARTH_RADIUS_M = 6_378_137.0
 
 
 def ft_to_m(x: float) -> float:
@@ -34,6 +36,15 @@ def lbf_to_n(x: float) -> float:
 
 def n_to_lbf(x: float) -> float:
     return x * N_TO_LBF
+
+
+def offset_lat_lon_deg(
+    lat_deg: float, lon_deg: float, d_north_m: float, d_east_m: float
+) -> tuple[float, float]:
+    """Geodetic position moved by a small horizontal offset [m] (spherical, no pole guard)."""
+    lat = lat_deg + math.degrees(d_north_m / EARTH_RADIUS_M)
+    lon = lon_deg + math.degrees(d_east_m / (EARTH_RADIUS_M * math.cos(math.radians(lat_deg))))
+    return lat, lon
 
 
 def wrap_angle(a: float) -> float:

@@ -20,11 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from harness.dynamics.frames import euler_to_quat
+from harness.dynamics.frames import EARTH_RADIUS_M, euler_to_quat
 from harness.dynamics.state import VehicleState
 from harness.scenario.schema import CHANNEL_NAMES as SCHEMA_CHANNEL_NAMES
 
-EARTH_RADIUS_M = 6_378_137.0
 PA_PER_M = 12.0  # ISA pressure lapse near sea level [Pa/m], keeps baro pressure consistent
 
 

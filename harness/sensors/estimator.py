@@ -15,10 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from harness.dynamics.frames import euler_to_quat
+from harness.dynamics.frames import euler_to_quat, offset_lat_lon_deg
 from harness.dynamics.state import VehicleState
-
-EARTH_RADIUS_M = 6_378_137.0
 
 
 @dataclass(slots=True)
@@ -69,10 +67,7 @@ class EstimatorModel:
         )
         d_pos, d_vel, d_att = self.error[0:3], self.error[3:6], self.error[6:9]
         euler = truth.euler_rad + d_att
-        lat = truth.lat_deg + math.degrees(d_pos[0] / EARTH_RADIUS_M)
-        lon = truth.lon_deg + math.degrees(
-            d_pos[1] / (EARTH_RADIUS_M * math.cos(math.radians(truth.lat_deg)))
-        )
+        lat, lon = offset_lat_lon_deg(truth.lat_deg, truth.lon_deg, d_pos[0], d_pos[1])
         return dataclasses.replace(
             truth,
             pos_ned_m=truth.pos_ned_m + d_pos,

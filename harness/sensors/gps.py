@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
+from harness.dynamics.frames import offset_lat_lon_deg
 from harness.dynamics.state import VehicleState
 from harness.sensors.readings import GpsReading
-
-EARTH_RADIUS_M = 6_378_137.0
 
 
 @dataclass(slots=True)
@@ -47,9 +45,7 @@ class GpsModel:
         rng = self._rng
         d_north, d_east = rng.normal(0.0, c.horizontal_noise_std_m, 2)
         d_up = rng.normal(0.0, c.vertical_noise_std_m)
-        lat_rad = math.radians(old.lat_deg)
-        lat_deg = old.lat_deg + math.degrees(d_north / EARTH_RADIUS_M)
-        lon_deg = old.lon_deg + math.degrees(d_east / (EARTH_RADIUS_M * math.cos(lat_rad)))
+        lat_deg, lon_deg = offset_lat_lon_deg(old.lat_deg, old.lon_deg, d_north, d_east)
         vel = old.vel_ned_mps + rng.normal(0.0, c.velocity_noise_std_mps, 3)
         return GpsReading(
             time_s=old.time_s,
