@@ -61,12 +61,6 @@ class Criterion:
     threshold: float | None = None
     expect: bool = True  # for boolean criteria: the value that passes
 
-    @property
-    def threshold_text(self) -> str:
-        if self.op is None:
-            return f"== {str(self.expect).lower()}"
-        return f"{self.op} {self.threshold:g}"
-
     def evaluate(self, data: RunData) -> CriterionResult:
         value = evaluate_metric(self.metric, data, self.window, self.params)
         if isinstance(value.value, float) and math.isnan(value.value):
@@ -340,19 +334,3 @@ def parse_criterion(
     if not text.strip():
         raise CriterionSyntaxError("empty criterion", 1)
     return _Parser(text, duration_s, events).parse()
-
-
-def parse_metric_ref(
-    text: str, *, duration_s: float, events: Sequence[tuple[float, float]] = ()
-) -> Criterion:
-    """Parse ``metric[(params)] [over window]`` without a comparison (for reports)."""
-    p = _Parser(text, duration_s, events)
-    tok = p.tok
-    if tok.kind != "name" or tok.text not in METRICS:
-        raise p._err("expected a metric name")
-    p.i += 1
-    params = p._params(METRICS[tok.text])
-    window = p._window() if p.tok.text == "over" else (0.0, duration_s)
-    if p.tok.kind != "eof":
-        raise p._err("expected end of metric reference")
-    return Criterion(text.strip(), tok.text, params, window)
