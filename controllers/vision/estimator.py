@@ -151,18 +151,30 @@ class MarkerPoseEstimator:
         corners, idx = self.detect(frame.image)
         t1 = time.perf_counter()
         fix = PoseFix(frame.capture_s, False, n_markers=len(idx), detect_s=t1 - t0)
+        self._solve(frame, fix, corners, idx, r_m_body_prior)
+        fix.solve_s = time.perf_counter() - t1
+        return fix
+
+    def _solve(
+        self,
+        frame: Frame,
+        fix: PoseFix,
+        corners: np.ndarray,
+        idx: np.ndarray,
+        r_m_body_prior: np.ndarray | None,
+    ) -> None:
+        """Pose (and flow) of one frame's detected markers into ``fix``; ``fix.reason`` if none."""
+        cam = frame.camera
         if len(idx) == 0:
             fix.reason = "no marker"
             self._flow(frame, fix, r_m_body_prior, None)
-            fix.solve_s = time.perf_counter() - t1
-            return fix
+            return
         obj = self.layout.corners_m[idx].reshape(-1, 3)
         img = corners.reshape(-1, 2).astype(np.float64)
         ok, rvec, tvec = cv2.solvePnP(obj, img, cam.k, cam.dist, flags=cv2.SOLVEPNP_IPPE)
         if not ok:
             fix.reason = "PnP failed"
-            fix.solve_s = time.perf_counter() - t1
-            return fix
+            return
         if len(idx) > 1:
             rvec, tvec = cv2.solvePnPRefineLM(obj, img, cam.k, cam.dist, rvec, tvec)
         proj, _ = cv2.projectPoints(obj, rvec, tvec, cam.k, cam.dist)
@@ -170,8 +182,7 @@ class MarkerPoseEstimator:
         side_px = float(np.mean(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)))
         if fix.reproj_px > max(self.config.max_reproj_px, self.config.max_reproj_rel * side_px):
             fix.reason = f"reprojection {fix.reproj_px:.1f} px"
-            fix.solve_s = time.perf_counter() - t1
-            return fix
+            return
         r_cam_m, _ = cv2.Rodrigues(rvec)
         r_m_cam_v = r_cam_m.T
         centre = -r_m_cam_v @ tvec.reshape(3)
@@ -197,8 +208,6 @@ class MarkerPoseEstimator:
         fix.cg_m = centre - r_m_body @ cam.mount_offset_frd_m
         fix.ok = True
         self._flow(frame, fix, r_m_body_prior if r_m_body_prior is not None else r_m_body, centre)
-        fix.solve_s = time.perf_counter() - t1
-        return fix
 
     # optical flow ---------------------------------------------------------------------------
     def _flow(
@@ -216,31 +225,46 @@ class MarkerPoseEstimator:
         prev = self._prev
         height = -centre[2] if centre is not None else (-prev[4][2] if prev is not None else None)
         if prev is not None and height is not None and height > 0.05:
-            p_img, p_pts, p_r, p_t, p_c = prev
-            dt = frame.capture_s - p_t
-            if len(p_pts) >= 8 and dt > 0:
-                nxt, st, _ = cv2.calcOpticalFlowPyrLK(
-                    p_img, img, p_pts, None, winSize=(15, 15), maxLevel=2
-                )
-                good = st.reshape(-1) == 1
-                if good.sum() >= 8:
-                    a = self._normalised(cam, p_pts.reshape(-1, 2)[good])
-                    b = self._normalised(cam, nxt.reshape(-1, 2)[good])
-                    r1 = np.column_stack([a, np.ones(len(a))]) @ (p_r @ cam.r_body_cam).T
-                    r2 = np.column_stack([b, np.ones(len(b))]) @ (r_m_body @ cam.r_body_cam).T
-                    ok = (r1[:, 2] > 0.05) & (r2[:, 2] > 0.05)
-                    if ok.sum() >= 8:
-                        c1d, c2d = p_c[2], -height
-                        g1 = p_c[None, :2] - (c1d / r1[ok, 2])[:, None] * r1[ok, :2]
-                        c2 = g1 + (c2d / r2[ok, 2])[:, None] * r2[ok, :2]
-                        disp = np.median(c2 - p_c[None, :2], axis=0)
-                        fix.flow_vel_mps = np.array([*(disp / dt), (c2d - c1d) / dt])
-                        fix.flow_points = int(ok.sum())
+            flow = self._flow_velocity(cam, img, prev, r_m_body, height, frame.capture_s)
+            if flow is not None:
+                fix.flow_vel_mps, fix.flow_points = flow
         pts = cv2.goodFeaturesToTrack(img, self.config.flow_max_corners, 0.01, 8)
-        c_now = centre if centre is not None else None
+        c_now = centre
         if c_now is None and prev is not None and fix.flow_vel_mps is not None:
             c_now = prev[4] + fix.flow_vel_mps * (frame.capture_s - prev[3])
         if pts is not None and c_now is not None:
             self._prev = (img, pts.astype(np.float32), r_m_body, frame.capture_s, c_now)
         else:
             self._prev = None
+
+    def _flow_velocity(
+        self,
+        cam: CameraModel,
+        img: np.ndarray,
+        prev: tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray],
+        r_m_body: np.ndarray,
+        height: float,
+        capture_s: float,
+    ) -> tuple[np.ndarray, int] | None:
+        """(velocity [m/s], points used) from the ground points tracked since ``prev``, or None
+        with fewer than 8 usable points."""
+        p_img, p_pts, p_r, p_t, p_c = prev
+        dt = capture_s - p_t
+        if len(p_pts) < 8 or dt <= 0:
+            return None
+        nxt, st, _ = cv2.calcOpticalFlowPyrLK(p_img, img, p_pts, None, winSize=(15, 15), maxLevel=2)
+        good = st.reshape(-1) == 1
+        if good.sum() < 8:
+            return None
+        a = self._normalised(cam, p_pts.reshape(-1, 2)[good])
+        b = self._normalised(cam, nxt.reshape(-1, 2)[good])
+        r1 = np.column_stack([a, np.ones(len(a))]) @ (p_r @ cam.r_body_cam).T
+        r2 = np.column_stack([b, np.ones(len(b))]) @ (r_m_body @ cam.r_body_cam).T
+        ok = (r1[:, 2] > 0.05) & (r2[:, 2] > 0.05)
+        if ok.sum() < 8:
+            return None
+        c1d, c2d = p_c[2], -height
+        g1 = p_c[None, :2] - (c1d / r1[ok, 2])[:, None] * r1[ok, :2]
+        c2 = g1 + (c2d / r2[ok, 2])[:, None] * r2[ok, :2]
+        disp = np.median(c2 - p_c[None, :2], axis=0)
+        return np.array([*(disp / dt), (c2d - c1d) / dt]), int(ok.sum())
