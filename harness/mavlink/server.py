@@ -499,13 +499,17 @@ class VehicleServer:
             for link in self.links:
                 link.send(d)
 
-    def flush(self) -> None:
-        """Send queued replies now (outside the tick loop)."""
+    def _take_replies(self) -> list[bytes]:
+        """Queued replies plus the next PARAM_VALUEs of a running parameter list (emptied)."""
         frames = self._replies
         self._replies = []
         for _ in range(min(PARAMS_PER_BURST, len(self._param_queue))):
             frames.append(self._param_value_frame(self._param_queue.popleft()))
-        self._send(frames)
+        return frames
+
+    def flush(self) -> None:
+        """Send queued replies now (outside the tick loop)."""
+        self._send(self._take_replies())
 
     def publish(
         self,
@@ -537,16 +541,13 @@ class VehicleServer:
             self._next_report_s = now_s + self.report_interval_s
             self._report_drops()
         self.telemetry.update_readings(now_s, readings)
-        frames = self._replies
-        self._replies = []
-        for _ in range(min(PARAMS_PER_BURST, len(self._param_queue))):
-            frames.append(self._param_value_frame(self._param_queue.popleft()))
+        frames = self._take_replies()
         due = self.scheduler.due(now_s)
         burst = self.telemetry.encode(due, now_s, state)
         self._last_burst = burst
         frames.extend(burst)
         self._last_burst_had_clock = bool(due) and due[-1] == tm.LOCAL_POSITION_NED
-        if due and due[-1] == tm.LOCAL_POSITION_NED:
+        if self._last_burst_had_clock:
             self._burst_tb_ms = int(now_s * 1000.0 + 0.5) & 0xFFFFFFFF
             self._answered = False
         self._send(frames)
