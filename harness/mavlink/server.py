@@ -174,11 +174,9 @@ class VehicleServer:
         self._burst_tb_ms: int | None = None
         self._answered = False
         self._echo_mode = False
-        self.last_setpoint_time_boot_ms: int | None = None
         self.report_interval_s = report_interval_s
         self._next_report_s = report_interval_s
         self._reported_drops = 0
-        self.gcs_seen: set[tuple[int, int]] = set()
         self.tap = tap
         #: Wall seconds that wait_for_setpoint busy-polls before it blocks in select.
         self.spin_wall_s = 0.002
@@ -209,13 +207,6 @@ class VehicleServer:
             p.signing.allow_unsigned_callback = _allow_all
             p.signing.timestamp = signing_timestamp_now()
         return p
-
-    def describe(self) -> list[str]:
-        out = []
-        for link in self.links:
-            addr = getattr(link, "local_address", None)
-            out.append(f"{link.url} (local {addr[0]}:{addr[1]})" if addr else link.url)
-        return out
 
     # ------------------------------------------------------------------ input
     def poll(self, now_s: float) -> int:
@@ -310,7 +301,6 @@ class VehicleServer:
 
     # ------------------------------------------------------------------ handlers
     def _on_heartbeat(self, m, src_sys, src_comp):
-        self.gcs_seen.add((src_sys, src_comp))
         self.conventions.on_heartbeat(self._now_s, src_sys, self.params)
 
     def _on_set_mode(self, m, src_sys, src_comp):
@@ -390,7 +380,6 @@ class VehicleServer:
             return 0
         self.stats["setpoints"] += 1
         if time_boot_ms is not None:
-            self.last_setpoint_time_boot_ms = time_boot_ms
             if self._burst_tb_ms is not None and time_boot_ms == self._burst_tb_ms:
                 self._echo_mode = self._burst_tb_ms != 0 or self._echo_mode
                 self._answered = True
@@ -470,10 +459,6 @@ class VehicleServer:
     # ------------------------------------------------------------------ output
     def _text(self, severity: int, text: str) -> None:
         self._replies.append(self.telemetry.statustext(severity, text))
-
-    def send_statustext(self, severity: int, text: str) -> None:
-        """Queue a STATUSTEXT for the next burst."""
-        self._text(severity, text)
 
     def _send(self, frames: list[bytes]) -> None:
         if not frames:
@@ -615,10 +600,6 @@ class VehicleServer:
     def setpoints_received(self) -> int:
         """Accepted setpoints (SET_ATTITUDE_TARGET + MANUAL_CONTROL) since start."""
         return self.stats["setpoints"]
-
-    @property
-    def answered(self) -> bool:
-        return self._answered
 
     def close(self) -> None:
         for link in self.links:

@@ -71,7 +71,6 @@ class Framer:
         self.signing_key = signing_key
         self.link_id = link_id
         self.timestamp = signing_timestamp_now() if initial_timestamp is None else initial_timestamp
-        self.packets = 0
 
     def pack(self, mtype: MessageType, *values) -> bytes:
         """Frame one message; ``values`` in wire order with arrays flattened."""
@@ -91,7 +90,6 @@ class Framer:
             msg_id >> 16,
         )
         self.seq = (self.seq + 1) & 0xFF
-        self.packets += 1
         body = hdr + payload
         frame = body + _CRC.pack(_crc(body[1:] + mtype.tail))
         if signed:
@@ -99,19 +97,3 @@ class Framer:
             frame += hashlib.sha256(self.signing_key + frame).digest()[:6]
             self.timestamp += 1
         return frame
-
-    def pack_msg(self, msg) -> bytes:
-        """Frame a pymavlink message object (slow path, for rare messages): uses its own pack."""
-        mav = mavlink.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
-        mav.seq = self.seq
-        if self.signing_key is not None:
-            mav.signing.secret_key = self.signing_key
-            mav.signing.sign_outgoing = True
-            mav.signing.link_id = self.link_id
-            mav.signing.timestamp = self.timestamp
-        out = msg.pack(mav)
-        self.seq = (self.seq + 1) & 0xFF
-        self.packets += 1
-        if self.signing_key is not None:
-            self.timestamp = mav.signing.timestamp
-        return out
