@@ -127,3 +127,15 @@ def test_takeoff_is_the_first_sustained_clearance():
     agl[T > 30] = 2.0
     r = result_from_summary(summary(), 0, truth=truth(agl), setpoint_m=SP)
     assert r.takeoff_time_s == pytest.approx(30.0, abs=0.05)
+
+
+def test_figure_perturbation_spans_come_from_the_summary_events():
+    """Fig. 3/4 mark each halt over its whole duration (summary.json events carry end_s)."""
+    from harness.study.figures import _perturbations
+
+    events = [
+        {"type": "marker", "t_s": 560.6, "end_s": 560.6},
+        {"type": "controller_pause", "t_s": 590.0, "end_s": 593.0},
+        {"type": "controller_stop", "t_s": 620.0, "end_s": 622.5},
+    ]
+    assert _perturbations(events) == [(590.0, 593.0), (620.0, 622.5)]

@@ -45,7 +45,7 @@ def _perturbations(events: list[dict]) -> list[tuple[float, float]]:
     for e in events:
         if e.get("type") in ("controller_pause", "controller_stop"):
             t0 = float(e["t_s"])
-            t1 = float(e.get("until_s") or (t0 + float(e.get("duration_s") or 0.0)))
+            t1 = float(e.get("end_s", t0))  # summary.json's events carry their end time
             out.append((t0, t1))
     return out
 
