@@ -122,7 +122,10 @@ def run_command(
     paths = RunPaths(out)
     if out.is_dir() and paths.summary_json.exists():
         # a fresh run must not mix with the artefacts of an older one
-        for stale in (paths.summary_json, paths.truth_csv, paths.controller_csv, paths.tlog):
+        for stale in (
+            paths.summary_json, paths.truth_csv, paths.controller_csv, paths.tlog,
+            paths.step_latency_csv, paths.setpoints_json,
+        ):  # fmt: skip
             stale.unlink(missing_ok=True)
     try:
         out.mkdir(parents=True, exist_ok=True)
