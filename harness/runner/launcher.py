@@ -188,7 +188,12 @@ def vehicle_argv(
         cmd += ["--flavor", v.flavor, "--no-default-link"]
     for name, value in v.params.items():
         cmd += ["--param", f"{name}={value:g}"]
-    if any(e.handled_by == "vehicle" for e in scenario.events) and scenario.path is not None:
+    if any(e.handled_by == "vehicle" for e in scenario.events):
+        if scenario.path is None:  # the vehicle reads its events from the file
+            raise LaunchError(
+                f"scenario {scenario.name!r} has vehicle-executed events but no file path: "
+                "load it with load_scenario(PATH) so `sitl vehicle --scenario` can read them"
+            )
         cmd += ["--scenario", str(scenario.path)]
     return cmd
 
