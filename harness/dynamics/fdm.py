@@ -28,7 +28,13 @@ from harness.dynamics.frames import (
     ecef_to_ned_matrix,
     quat_from_euler,
 )
-from harness.dynamics.state import AttitudeMode, InnerLoopCommand, VehicleState, YawMode
+from harness.dynamics.state import (
+    AttitudeMode,
+    InnerLoopCommand,
+    VehicleState,
+    YawMode,
+    fast_constructor,
+)
 
 # ---- command limits (documented in aircraft/README.md) -------------------------------------
 MAX_TILT_RAD = math.radians(45.0)  # roll / pitch angle commands are clamped to +-this
@@ -105,32 +111,10 @@ _FAST_FIELDS = (
 )  # fmt: skip
 
 
-def _make_state_builder():
-    """A VehicleState constructor ~5x faster than the frozen dataclass' __init__.
-
-    VehicleState is a frozen, slotted dataclass: its generated __init__ goes through
-    object.__setattr__ per field (~9 us per state here). Writing the slots through their member
-    descriptors gives the identical object. Falls back to the normal constructor if the class
-    layout is not what this expects (e.g. fields added to state.py).
-    """
-    descriptors = [VehicleState.__dict__.get(name) for name in _FAST_FIELDS]
-    if _STATE_FIELDS != _FAST_FIELDS or not all(
-        type(d).__name__ == "member_descriptor" for d in descriptors
-    ):
-        return lambda *values: VehicleState(*values)
-    setters = tuple(d.__set__ for d in descriptors)
-    new = object.__new__
-
-    def build(*values):
-        obj = new(VehicleState)
-        for setter, value in zip(setters, values, strict=True):
-            setter(obj, value)
-        return obj
-
-    return build
-
-
-_build_state = _make_state_builder()
+# VehicleState's frozen-dataclass __init__ costs ~9 us per state (object.__setattr__ per field);
+# the fast constructor writes the slots directly. The normal constructor if state() no longer
+# passes the fields in VehicleState's order (e.g. fields added to state.py).
+_build_state = fast_constructor(VehicleState) if _STATE_FIELDS == _FAST_FIELDS else VehicleState
 
 
 _COMMAND_FLOATS = (

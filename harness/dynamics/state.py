@@ -7,6 +7,7 @@ happen only in :mod:`harness.dynamics.fdm`.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -89,3 +90,27 @@ class VehicleState:
     ground_effect_gain: float
     on_ground: bool
     extra: dict = field(default_factory=dict)
+
+
+def fast_constructor(cls):
+    """A positional constructor for a frozen, slotted dataclass, ~2x faster than its __init__.
+
+    A frozen dataclass' generated __init__ goes through ``object.__setattr__`` per field; this
+    writes the slots through their member descriptors (all fields positional, no defaults
+    applied), giving the identical object. Falls back to ``cls`` itself for other layouts.
+    """
+    names = [f.name for f in dataclasses.fields(cls)]
+    descriptors = [cls.__dict__.get(n) for n in names]
+    if hasattr(cls, "__post_init__") or not all(
+        type(d).__name__ == "member_descriptor" for d in descriptors
+    ):
+        return cls
+    lines = [f"def build({', '.join(names)}):", "    obj = _new(_cls)"]
+    lines += [f"    _set{i}(obj, {name})" for i, name in enumerate(names)]
+    lines.append("    return obj")
+    namespace = {"_new": object.__new__, "_cls": cls}
+    namespace.update({f"_set{i}": d.__set__ for i, d in enumerate(descriptors)})
+    exec("\n".join(lines), namespace)  # generated from the dataclass' own fields
+    build = namespace["build"]
+    build.__doc__ = f"Positional fast constructor of {cls.__name__}."
+    return build
