@@ -92,6 +92,24 @@ class VehicleState:
     extra: dict = field(default_factory=dict)
 
 
+def _slot_setters(cls) -> tuple[list[str], list] | None:
+    """Field names and slot setters of a slotted dataclass without __post_init__, else None."""
+    names = [f.name for f in dataclasses.fields(cls)]
+    descriptors = [cls.__dict__.get(n) for n in names]
+    if hasattr(cls, "__post_init__") or not all(
+        type(d).__name__ == "member_descriptor" for d in descriptors
+    ):
+        return None
+    return names, [d.__set__ for d in descriptors]
+
+
+def _generate(cls, setters: list, name: str, lines: list[str], **extra):
+    namespace = {"_new": object.__new__, "_cls": cls, **extra}
+    namespace.update({f"_set{i}": setter for i, setter in enumerate(setters)})
+    exec("\n".join(lines), namespace)  # generated from the dataclass' own fields
+    return namespace[name]
+
+
 def fast_constructor(cls):
     """A positional constructor for a frozen, slotted dataclass, ~2x faster than its __init__.
 
@@ -99,18 +117,40 @@ def fast_constructor(cls):
     writes the slots through their member descriptors (all fields positional, no defaults
     applied), giving the identical object. Falls back to ``cls`` itself for other layouts.
     """
-    names = [f.name for f in dataclasses.fields(cls)]
-    descriptors = [cls.__dict__.get(n) for n in names]
-    if hasattr(cls, "__post_init__") or not all(
-        type(d).__name__ == "member_descriptor" for d in descriptors
-    ):
+    layout = _slot_setters(cls)
+    if layout is None:
         return cls
+    names, setters = layout
     lines = [f"def build({', '.join(names)}):", "    obj = _new(_cls)"]
     lines += [f"    _set{i}(obj, {name})" for i, name in enumerate(names)]
     lines.append("    return obj")
-    namespace = {"_new": object.__new__, "_cls": cls}
-    namespace.update({f"_set{i}": d.__set__ for i, d in enumerate(descriptors)})
-    exec("\n".join(lines), namespace)  # generated from the dataclass' own fields
-    build = namespace["build"]
+    build = _generate(cls, setters, "build", lines)
     build.__doc__ = f"Positional fast constructor of {cls.__name__}."
     return build
+
+
+def fast_replacer(cls):
+    """``dataclasses.replace`` for a frozen, slotted dataclass, ~4x faster (keyword changes only).
+
+    Same trick as :func:`fast_constructor`: the copy's slots are written through their member
+    descriptors, unchanged fields taken from ``obj`` (the same objects ``replace`` passes on).
+    Falls back to ``dataclasses.replace`` for other layouts.
+    """
+    layout = _slot_setters(cls)
+    if layout is None:
+        return dataclasses.replace
+    names, setters = layout
+    keep = ", ".join(f"{n}=_KEEP" for n in names)
+    lines = [f"def replace(obj, *, {keep}):", "    new = _new(_cls)"]
+    lines += [
+        f"    _set{i}(new, obj.{name} if {name} is _KEEP else {name})"
+        for i, name in enumerate(names)
+    ]
+    lines.append("    return new")
+    replace = _generate(cls, setters, "replace", lines, _KEEP=object())
+    replace.__doc__ = f"dataclasses.replace for {cls.__name__}, keyword changes only."
+    return replace
+
+
+#: ``dataclasses.replace(state, ...)`` for the per-tick estimate
+replace_state = fast_replacer(VehicleState)

@@ -9,14 +9,13 @@ LOCAL_POSITION_NED and GLOBAL_POSITION_INT are encoded from this estimate; raw s
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from harness.dynamics.frames import euler_to_quat, offset_lat_lon_deg
-from harness.dynamics.state import VehicleState
+from harness.dynamics.state import VehicleState, replace_state
 
 
 @dataclass(slots=True)
@@ -68,7 +67,7 @@ class EstimatorModel:
         d_pos, d_vel, d_att = self.error[0:3], self.error[3:6], self.error[6:9]
         euler = truth.euler_rad + d_att
         lat, lon = offset_lat_lon_deg(truth.lat_deg, truth.lon_deg, d_pos[0], d_pos[1])
-        return dataclasses.replace(
+        return replace_state(
             truth,
             pos_ned_m=truth.pos_ned_m + d_pos,
             vel_ned_mps=truth.vel_ned_mps + d_vel,
