@@ -107,9 +107,8 @@ class FaultyLink(Link):
         now = self._now()
         out: list[bytes] = []
         for chunk in chunks:
-            answer = MSG_SET_ATTITUDE_TARGET in frame_msg_ids(chunk) or (
-                MSG_MANUAL_CONTROL in frame_msg_ids(chunk)
-            )
+            ids = frame_msg_ids(chunk)
+            answer = MSG_SET_ATTITUDE_TARGET in ids or MSG_MANUAL_CONTROL in ids
             if f.outage or (f.loss > 0 and self._rng.random() < f.loss):
                 self.stats["dropped_in"] += 1
                 if answer:
