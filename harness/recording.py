@@ -26,7 +26,26 @@ TRUTH_COLUMNS = (
 )  # fmt: skip
 
 
-class TruthRecorder:
+class _BufferedFile:
+    """An open file plus a list of pending pieces, written in one go by :meth:`flush`."""
+
+    _file: IO
+    _pending: list
+    _empty: str | bytes  # what joins the pieces ("" or b"")
+
+    def flush(self) -> None:
+        if self._pending:
+            self._file.write(self._empty.join(self._pending))
+            self._pending.clear()
+        self._file.flush()
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self.flush()
+            self._file.close()
+
+
+class TruthRecorder(_BufferedFile):
     """``truth.csv``: one row per control tick, the state *before* the tick's command is applied.
 
     Rows are buffered and written once per ``flush_every`` ticks (one sim second by default):
@@ -37,7 +56,8 @@ class TruthRecorder:
         self.path = Path(path)
         self._file: IO[str] = self.path.open("w", encoding="utf-8", newline="")
         self._file.write(",".join(TRUTH_COLUMNS) + "\n")
-        self._rows: list[str] = []
+        self._pending: list[str] = []  # formatted rows
+        self._empty = ""
         self._flush_every = max(1, flush_every)
         self._pending_events: list[str] = []
 
@@ -71,26 +91,15 @@ class TruthRecorder:
         event = "|".join(self._pending_events)
         self._pending_events.clear()
         row = ",".join([repr(float(x)) for x in values])
-        self._rows.append(
+        self._pending.append(
             f"{row},{int(state.on_ground)},{int(armed)},{mode},{int(offboard_signal)},"
             f"{int(crashed)},{event}\n"
         )
-        if len(self._rows) >= self._flush_every:
+        if len(self._pending) >= self._flush_every:
             self.flush()
 
-    def flush(self) -> None:
-        if self._rows:
-            self._file.write("".join(self._rows))
-            self._rows.clear()
-        self._file.flush()
 
-    def close(self) -> None:
-        if not self._file.closed:
-            self.flush()
-            self._file.close()
-
-
-class TlogWriter:
+class TlogWriter(_BufferedFile):
     """MAVLink telemetry log in the ``.tlog`` format read by pymavlink's ``mavlogdump.py``.
 
     Each packet is preceded by its timestamp as a big-endian uint64 in microseconds. We stamp with
@@ -100,20 +109,10 @@ class TlogWriter:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self._file = self.path.open("wb")
-        self._chunks: list[bytes] = []
+        self._pending: list[bytes] = []  # timestamp, packet, timestamp, packet, ...
+        self._empty = b""
         self._pack = struct.Struct(">Q").pack
 
     def write(self, now_s: float, packet: bytes) -> None:
-        self._chunks.append(self._pack(round(now_s * 1e6)))
-        self._chunks.append(packet)
-
-    def flush(self) -> None:
-        if self._chunks:
-            self._file.write(b"".join(self._chunks))
-            self._chunks.clear()
-        self._file.flush()
-
-    def close(self) -> None:
-        if not self._file.closed:
-            self.flush()
-            self._file.close()
+        self._pending.append(self._pack(round(now_s * 1e6)))
+        self._pending.append(packet)
