@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+from sitl_cli import sitl_run
 
 from harness.scenario.metrics import read_csv_columns
 
@@ -40,11 +39,7 @@ def run_scenario(tmp_path: Path, text: str, name: str = "s") -> tuple[int, Path,
     path = tmp_path / f"{name}.toml"
     path.write_text(text)
     out = tmp_path / f"run-{name}"
-    proc = subprocess.run(
-        [sys.executable, "-m", "harness.cli", "run", str(path), "--out", str(out),
-         "--no-progress", "--no-plots"],
-        capture_output=True, text=True, timeout=240, cwd=tmp_path,
-    )  # fmt: skip
+    proc = sitl_run(path, out, "--no-plots", timeout=240, cwd=tmp_path)
     return proc.returncode, out, proc.stderr
 
 

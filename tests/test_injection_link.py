@@ -15,6 +15,7 @@ import numpy as np
 os.environ.setdefault("MAVLINK20", "1")
 from mavpeer import Peer, start_vehicle
 from pymavlink.dialects.v20 import common as mavlink
+from sitl_cli import sitl_run
 
 from harness.autopilot.params import MAV_PARAM_TYPE_INT32, encode_wire
 from harness.events.link import FaultyLink, frame_msg_ids
@@ -116,11 +117,7 @@ def _run(tmp_path: Path, text: str, name: str) -> tuple[int, Path, str]:
     path = tmp_path / f"{name}.toml"
     path.write_text(text)
     out = tmp_path / name
-    proc = subprocess.run(
-        [sys.executable, "-m", "harness.cli", "run", str(path), "--out", str(out),
-         "--no-progress", "--no-plots"],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
-    )  # fmt: skip
+    proc = sitl_run(path, out, "--no-plots", timeout=300, cwd=tmp_path)
     return proc.returncode, out, proc.stderr
 
 
