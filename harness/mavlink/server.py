@@ -216,7 +216,7 @@ class VehicleServer:
         for link, decoder in zip(self.links, self._parsers, strict=True):
             datagram = link.kind in ("udpin", "udpout")
             for chunk in link.recv():
-                n += self._feed(link, decoder, chunk)
+                n += self._feed(datagram, decoder, chunk)
                 parser = decoder.mav
                 if datagram and parser.buf_len() > 0:
                     # a MAVLink frame never spans UDP datagrams: drop the truncated rest
@@ -227,14 +227,12 @@ class VehicleServer:
                     parser.have_prefix_error = False
         return n
 
-    def _feed(self, link: Link, decoder: DatagramParser, chunk: bytes) -> int:
+    def _feed(self, datagram: bool, decoder: DatagramParser, chunk: bytes) -> int:
         st = self.stats
         st["rx_bytes"] += len(chunk)
         try:
-            if link.kind in ("udpin", "udpout"):  # whole datagrams: the fast decoder
-                msgs = decoder.parse(chunk)
-            else:
-                msgs = decoder.mav.parse_buffer(chunk)
+            # whole UDP datagrams: the fast decoder; streams: pymavlink's byte-wise parser
+            msgs = decoder.parse(chunk) if datagram else decoder.mav.parse_buffer(chunk)
         except Exception:  # pymavlink should not raise with robust_parsing; never trust it
             st["parser_errors"] += 1
             idx = self._parsers.index(decoder)
