@@ -457,3 +457,13 @@ def test_sys_status_health_and_prearm(bench):
         assert ss.onboard_control_sensors_present & bit
     assert ss.onboard_control_sensors_health & 0x10000000  # armable
     assert ss.battery_remaining > 90
+
+
+def test_dropped_input_is_reported_in_sys_status_errors_comm(bench):
+    """Garbage, bad CRCs and malformed frames all count in SYS_STATUS.errors_comm."""
+    bench.gcs.send_raw(bytes(range(256)) * 3)
+    bench.tick(round(1.0 / DT))  # SYS_STATUS streams at a few Hz
+    st = bench.server.stats
+    assert st["garbage_chunks"] >= 1
+    sys_status = _of(bench.received, "SYS_STATUS")[-1]
+    assert sys_status.errors_comm >= st["garbage_chunks"] + st["bad_crc"] + st["malformed"] > 0

@@ -354,7 +354,7 @@ class TelemetryEncoder:
         if c.crashed:
             health &= ~(S_MOTORS | S_PREARM)
         s = self.stats
-        errors = s.get("bad_crc", 0) + s.get("malformed", 0) + s.get("garbage_bytes_chunks", 0)
+        errors = s.get("bad_crc", 0) + s.get("malformed", 0) + s.get("garbage_chunks", 0)
         return self.framer.pack(
             self._t[SYS_STATUS],
             present,
