@@ -83,6 +83,21 @@ class DatagramParser:
         self._dialect = sys.modules[type(mav).__module__]
         self._types: dict[int, _FrameType | None] = {}
 
+    def drop_partial(self) -> bool:
+        """Forget bytes pymavlink buffered from a truncated frame; True if there were any.
+
+        A MAVLink frame never spans UDP datagrams, so after a datagram whatever is left in the
+        parser is the rest of a broken frame and would only delay the next good one.
+        """
+        mav = self.mav
+        if mav.buf_len() == 0:
+            return False
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = self._dialect.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
+        return True
+
     def _type(self, msg_id: int) -> _FrameType | None:
         cls = self._dialect.mavlink_map.get(msg_id)
         t = self._types[msg_id] = _FrameType(cls, self._dialect) if cls is not None else None

@@ -213,18 +213,13 @@ class VehicleServer:
         """Read and dispatch all pending input (never blocks). Returns setpoints accepted."""
         self._now_s = now_s
         n = 0
-        for link, decoder in zip(self.links, self._parsers, strict=True):
+        for i, link in enumerate(self.links):
             datagram = link.kind in ("udpin", "udpout")
             for chunk in link.recv():
+                decoder = self._parsers[i]  # _feed replaces a decoder whose parser raised
                 n += self._feed(datagram, decoder, chunk)
-                parser = decoder.mav
-                if datagram and parser.buf_len() > 0:
-                    # a MAVLink frame never spans UDP datagrams: drop the truncated rest
-                    self.stats["malformed"] += 1
-                    parser.buf = bytearray()
-                    parser.buf_index = 0
-                    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
-                    parser.have_prefix_error = False
+                if datagram and decoder.drop_partial():
+                    self.stats["malformed"] += 1  # the truncated rest of a frame
         return n
 
     def _feed(self, datagram: bool, decoder: DatagramParser, chunk: bytes) -> int:
