@@ -43,7 +43,14 @@ async def _fly_with_mavsdk() -> dict:
         await action.arm()
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.78))
         await offboard.start()
-        seen["mode_after_start"] = FlightMode(await telemetry.flight_mode()).name
+        # start() returns on the COMMAND_ACK; the mode reaches MAVSDK with the next HEARTBEAT
+        # (the vehicle's next tick), so give telemetry a moment before reading it
+        for _ in range(40):
+            mode = FlightMode(await telemetry.flight_mode()).name
+            if mode == "OFFBOARD":
+                break
+            await asyncio.sleep(0.05)
+        seen["mode_after_start"] = mode
         max_alt = 0.0
         for _ in range(300):
             position = await telemetry.position()
