@@ -71,3 +71,15 @@ def test_errors() -> None:
         estimate_delay(np.ones(50), np.ones(50))
     with pytest.raises(ValueError):
         lagged_correlations(np.ones(5), np.ones(6), np.arange(1, 3))
+
+
+def test_significance_separates_a_real_lag_from_noise() -> None:
+    rng = np.random.default_rng(4)
+    cmd = bump_sequence(180, rng, base=0.6, amplitude=0.15)
+    unrelated = rng.normal(0.0, 1.0, len(cmd))
+    lagged = np.concatenate([[0.0], cmd[:-1] - 0.6]) + rng.normal(0.0, 0.05, len(cmd))
+    noise_est = estimate_delay(cmd, unrelated, absolute=False)
+    real_est = estimate_delay(cmd, lagged, absolute=False)
+    assert noise_est.n_samples == real_est.n_samples == 180
+    assert not noise_est.significant()
+    assert real_est.significant() and real_est.lag == 1

@@ -52,3 +52,22 @@ def test_smp_policy_estimates_delay_learns_and_saves(tmp_path) -> None:
     frozen = SmpPolicy(SmpConfig(alt_sp_m=1.0, load_path=str(save)))
     assert frozen.primitive is not None and frozen.primitive.frozen
     np.testing.assert_array_equal(frozen.primitive.W_out, policy.primitive.W_out)
+
+
+def test_bump_repeats_while_the_delay_is_not_significant() -> None:
+    """A vehicle that does not respond (here: acceleration unrelated to thrust) gets further bump
+    rounds up to ``bump_rounds_max``; the learning phase is shortened by as much, so the test
+    still starts on time."""
+    cfg = SmpConfig(delay_steps=None, bump_steps=60, bump_rounds_max=3, learning_s=100.0, seed=1)
+    policy = SmpPolicy(cfg)
+    rng = np.random.default_rng(9)
+    policy.reset(_estimate(0.0, 0.0, 0.0))
+    phases = []
+    for k in range(3 * 60 + 2):
+        _, signals = policy.step(_estimate(0.0, 0.0, float(rng.normal())), k / 36.0)
+        phases.append(signals["smp_phase"])
+    assert phases[: 3 * 60] == [-1.0] * (3 * 60)  # three rounds of bumping, then washout
+    assert phases[-1] == 0.0
+    assert policy.delay is not None and policy.delay.n_samples == 3 * 60
+    learning_s = policy.primitive.config.schedule.learning_s
+    assert learning_s == 100.0 - 2 * 60 / 36.0

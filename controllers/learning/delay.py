@@ -26,10 +26,19 @@ class DelayEstimate:
     sign: float
     """Sign of the correlation at T: +1 if more command gives more response (a by-product: the
     method itself does not assume it)."""
+    n_samples: int = 0
+    """Command/response pairs the correlations were computed from."""
 
     @property
     def peak(self) -> float:
         return float(self.correlations[self.lags == self.lag][0])
+
+    def significant(self, z: float = 3.0) -> bool:
+        """Whether the peak stands out of what chance gives. With no relation between command
+        and response the sample correlation of n pairs is about N(0, 1/n), so a peak above
+        z / sqrt(n) is unlikely to be noise (z = 3: about 1 % over 10 lags). A bump spent mostly
+        sitting on the ground correlates weakly at every lag and its argmax is a coin toss."""
+        return self.n_samples > 0 and abs(self.peak) > z / np.sqrt(self.n_samples)
 
     def profile(self) -> str:
         """A one-line report of the correlation profile, e.g. for logs."""
@@ -103,5 +112,9 @@ def estimate_delay(
     score = np.abs(corr) if absolute else corr
     best = int(np.nanargmax(score))
     return DelayEstimate(
-        lag=int(lags[best]), lags=lags, correlations=corr, sign=float(np.sign(corr[best]) or 1.0)
+        lag=int(lags[best]),
+        lags=lags,
+        correlations=corr,
+        sign=float(np.sign(corr[best]) or 1.0),
+        n_samples=len(np.ravel(command)),
     )

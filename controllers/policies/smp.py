@@ -59,6 +59,10 @@ class SmpConfig:
     bump_amplitude: float = 0.15
     bump_base_delta: float = 0.0
     """The bump excites thrust_offset + bump_base_delta +- bump_amplitude (white, clipped)."""
+    bump_rounds_max: int = 4
+    """Bump again (another ``bump_steps``) while the correlation peak is not significant
+    (:meth:`DelayEstimate.significant`), up to this many rounds; then take the best lag found.
+    The extra rounds come out of the learning phase, so the test starts when it would have."""
     washout_steps: int = 300
     learning_s: float = 547.0
     testing_s: float | None = None
@@ -143,14 +147,40 @@ class SmpPolicy:
         else:
             self._make_primitive(c.delay_steps)
 
-    def _make_primitive(self, delay_steps: int) -> None:
+    def _end_bump_round(self, t_s: float) -> None:
+        """Estimate T from all bump rounds so far; build the learner if the peak is significant
+        or the rounds are used up, else append another round of excitation."""
+        c = self.cfg
+        # obs[t + T] shows command[t]: the lag found is the EH delay T directly
+        n = len(self._bump_cmd)
+        response = np.array(self._bump_acc[:n])
+        # The paper's rule: the lag that maximises the (signed) correlation. Maximising |corr|
+        # instead picked late negative peaks of ground contact (T = 6-8) on weak bumps and
+        # left the learner crediting the wrong actions.
+        delay = estimate_delay(np.array(self._bump_cmd), response, absolute=False)
+        rounds = n // c.bump_steps
+        if not delay.significant() and rounds < c.bump_rounds_max:
+            _say(f"[t={t_s:.1f} s] bump {rounds}: peak not significant ({delay.profile()}), again")
+            more = bump_sequence(
+                c.bump_steps, self._bump_rng, base=c.thrust_offset + c.bump_base_delta,
+                amplitude=c.bump_amplitude, low=0.0, high=c.thrust_max,
+            )  # fmt: skip
+            self._bump = np.concatenate([self._bump, more])
+            return
+        self.delay = delay
+        extra_s = (rounds - 1) * c.bump_steps / ScheduleConfig().control_hz
+        self._make_primitive(delay.lag, learning_s=c.learning_s - extra_s)
+        _say(f"[t={t_s:.1f} s] delay estimate {delay.profile()}")
+
+    def _make_primitive(self, delay_steps: int, learning_s: float | None = None) -> None:
         c = self.cfg
         cfg = hover_config(
             n_units=c.n_units, delay_steps=delay_steps, thrust_offset=c.thrust_offset,
             annealed=c.annealed, eta=_eta(c.eta, c.n_units),
             sigma=c.sigma, anneal_steps=c.anneal_steps,
             input_scales=c.input_scales, tau=c.tau,
-            washout_steps=c.washout_steps, learning_s=c.learning_s, testing_s=c.testing_s,
+            washout_steps=c.washout_steps, testing_s=c.testing_s,
+            learning_s=c.learning_s if learning_s is None else learning_s,
         )  # fmt: skip
         cfg = replace(cfg, output_max=(min(1.0, c.thrust_max),))
         self.primitive = SensorimotorPrimitive(cfg, self._prim_rng)
@@ -230,15 +260,11 @@ class SmpPolicy:
                 self._bump_cmd.append(thrust)
                 y, phase, mod, w = thrust - self.cfg.thrust_offset, BUMP_CODE, 0.0, 0.0
             else:
-                # obs[t + T] shows command[t]: the lag found is the EH delay T directly
-                n = len(self._bump_cmd)
-                response = np.array(self._bump_acc[:n])
-                # The paper's rule: the lag that maximises the (signed) correlation. Maximising
-                # |corr| instead picked late negative peaks of ground contact (T = 6-8) on weak
-                # bumps and left the learner crediting the wrong actions.
-                self.delay = estimate_delay(np.array(self._bump_cmd), response, absolute=False)
-                self._make_primitive(self.delay.lag)
-                _say(f"[t={t_s:.1f} s] delay estimate {self.delay.profile()}")
+                self._end_bump_round(t_s)
+                if self.primitive is None:  # not significant yet: this step starts a new round
+                    thrust = float(self._bump[k])
+                    self._bump_cmd.append(thrust)
+                    y, phase, mod, w = thrust - self.cfg.thrust_offset, BUMP_CODE, 0.0, 0.0
         if self.primitive is not None:
             prim = self.primitive
             phase = _PHASE_CODE[prim.phase]  # the phase this step runs in
