@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.learning.config import HebbianConfig
+from controllers.learning.config import HebbianConfig, ScheduleConfig
 from controllers.learning.hebbian import ExploratoryHebbian
 from controllers.learning.pointmass import PointMass, PointMassConfig, fly_hover
 from controllers.learning.primitive import SensorimotorPrimitive, hover_config
@@ -129,6 +129,30 @@ def test_schedule_phases() -> None:
     assert sched.phase(300) is Phase.LEARNING and sched.explore(300) and sched.eta(300) > 0
     assert sched.phase(660) is Phase.TESTING and sched.eta(660) == 0.0
     assert sched.phase(660 + 180) is Phase.DONE
+
+
+def test_exploration_ramps_down_at_the_end_of_learning() -> None:
+    cfg = ScheduleConfig(control_hz=10.0, washout_steps=10, learning_s=1.0, exploration_ramp_s=0.5)
+    sched = Schedule(cfg)
+    scales = [sched.exploration_scale(k) for k in range(25)]
+    assert scales[:10] == [0.0] * 10  # washout
+    assert scales[10:16] == [1.0] * 6  # learning, before the ramp's last 5 steps
+    assert scales[16:20] == pytest.approx([0.8, 0.6, 0.4, 0.2])
+    assert scales[20:] == [0.0] * 5  # testing
+    assert all(sched.eta(k) > 0 for k in range(10, 20))  # learning goes on through the ramp
+    no_ramp = Schedule(ScheduleConfig(washout_steps=0, learning_s=1.0))
+    assert [no_ramp.exploration_scale(k) for k in (0, 35, 36)] == [1.0, 1.0, 0.0]
+
+
+def test_sigma_scale_scales_the_same_draws() -> None:
+    cfg = HebbianConfig(exploration_sigma=0.2)
+    for n_outputs in (1, 2):
+        a = ExploratoryHebbian(cfg, 4, n_outputs, np.random.default_rng(3))
+        b = ExploratoryHebbian(cfg, 4, n_outputs, np.random.default_rng(3))
+        for _ in range(20):
+            ya = a.explore(np.zeros(n_outputs), np.zeros(4))
+            yb = b.explore(np.zeros(n_outputs), np.zeros(4), sigma_scale=0.25)
+            np.testing.assert_allclose(yb, 0.25 * ya, rtol=1e-12)
 
 
 def _hover_run(seed: int, learn: bool) -> float:

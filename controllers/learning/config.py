@@ -150,17 +150,29 @@ class ScheduleConfig:
     """Testing phase duration; ``None``: the test never ends."""
     explore_in_washout: bool = False
     explore_in_testing: bool = False
+    exploration_ramp_s: float = 0.0
+    """Over the last this many seconds of learning (at most all of it) the exploration sigma
+    ramps linearly down to 0 while learning goes on. The readout learnt under exploration holds
+    the setpoint only on average over the noise: frozen and noise-free it settles elsewhere
+    (hover: 0.3 m off on some seeds). Learning through the ramp adapts it to the noise-free
+    loop it is tested in. 0 (default): exploration stops when learning does, as in the paper."""
 
     def __post_init__(self) -> None:
         _check(self.control_hz > 0.0, "control_hz must be > 0")
         _check(self.washout_steps >= 0, "washout_steps must be >= 0")
         _check(self.learning_s >= 0.0, "learning_s must be >= 0")
+        _check(self.exploration_ramp_s >= 0.0, "exploration_ramp_s must be >= 0")
         if self.testing_s is not None:
             _check(self.testing_s >= 0.0, "testing_s must be >= 0")
 
     @property
     def learning_steps(self) -> int:
         return round(self.learning_s * self.control_hz)
+
+    @property
+    def exploration_ramp_steps(self) -> int:
+        """The ramp in steps, at most the whole learning phase."""
+        return min(round(self.exploration_ramp_s * self.control_hz), self.learning_steps)
 
     @property
     def testing_steps(self) -> int | None:

@@ -67,16 +67,20 @@ class ExploratoryHebbian:
         self._scalar = self._simple and n_outputs == 1
         self._last = (0.0, 0)
 
-    def explore(self, y: np.ndarray, r: np.ndarray, noise: bool = True) -> np.ndarray:
+    def explore(
+        self, y: np.ndarray, r: np.ndarray, noise: bool = True, sigma_scale: float = 1.0
+    ) -> np.ndarray:
         """Add exploration noise to the readout y (Y,) and remember (r, y_noisy, ybar).
 
         ``noise=False`` (washout, testing) passes y through but keeps the filters and buffer
-        running, so learning can start without a transient. Returns a new array."""
+        running, so learning can start without a transient. ``sigma_scale`` multiplies the
+        exploration sigma (the schedule's ramp at the end of learning). Returns a new array."""
         c = self.config
+        sigma = c.exploration_sigma * sigma_scale
         if self._scalar:  # Y = 1: python floats, ~3x fewer numpy calls (same numbers)
             y0 = float(y[0])
             nu = (
-                self.rng.normal(c.exploration_mu, c.exploration_sigma)
+                self.rng.normal(c.exploration_mu, sigma)
                 if (noise and c.exploration_sigma > 0.0)
                 else 0.0
             )
@@ -91,7 +95,7 @@ class ExploratoryHebbian:
             self.n_pushed += 1
             return np.array([yn])
         if noise and c.exploration_sigma > 0.0:
-            self._nu = self.rng.normal(c.exploration_mu, c.exploration_sigma, self.n_outputs)
+            self._nu = self.rng.normal(c.exploration_mu, sigma, self.n_outputs)
             y_noisy = y + self._nu
         else:
             self._nu = self._zeros

@@ -78,13 +78,15 @@ class SensorimotorPrimitive:
         it credits the action sent T ticks ago. Returns the command (a new array)."""
         t = self.step_count
         eta = 0.0 if self.frozen else self.schedule.eta(t)
-        explore = (not self.frozen) and self.schedule.explore(t)
+        sigma_scale = 0.0 if self.frozen else self.schedule.exploration_scale(t)
         if reward is not None:
             self.learner.learn(reward, self.reservoir.W_out, eta)
         np.multiply(inputs, self._in_scale, out=self._u)
         y = self.reservoir.step(self._u)
         self.last_readout = y.copy()
-        y_noisy = self.learner.explore(y, self.reservoir.r, noise=explore)
+        y_noisy = self.learner.explore(
+            y, self.reservoir.r, noise=sigma_scale > 0.0, sigma_scale=sigma_scale
+        )
         self.reservoir.set_feedback(y_noisy)
         self.last_command = np.clip(self._offset + y_noisy, self._lo, self._hi)
         self.step_count += 1
@@ -139,6 +141,7 @@ def hover_config(
     anneal_steps: float | None = None,
     input_scales: tuple[float, float, float] | None = None,
     tau: float = 0.1,
+    eligibility_lags: tuple[int, ...] | None = None,
     **schedule: object,
 ) -> PrimitiveConfig:
     """The vertical-axis (hover) primitive: inputs (p [m], v [m/s], a [m/s^2], up positive),
@@ -162,6 +165,7 @@ def hover_config(
             exploration_sigma=0.15 if sigma is None else sigma,
             delay_steps=delay_steps,
             anneal_steps=(anneal_steps or 4000.0) if annealed else None,
+            eligibility_lags=eligibility_lags,
         ),
         schedule=ScheduleConfig(**schedule),  # type: ignore[arg-type]
         output_offset=(thrust_offset,),

@@ -1,7 +1,8 @@
 """Phases of a bootstrap run and the learning rate over time (paper V.A).
 
 washout (300 steps: reservoir runs, readout applied, no exploration, no learning) ->
-learning (~547 s, exploration on, eta constant or annealed by the learner) ->
+learning (~547 s, exploration on, eta constant or annealed by the learner; optionally the
+exploration ramping down over its last part) ->
 testing (eta = 0, "learning clamped"; exploration off by default).
 """
 
@@ -47,6 +48,17 @@ class Schedule:
         if phase is Phase.WASHOUT:
             return self.config.explore_in_washout
         return self.config.explore_in_testing
+
+    def exploration_scale(self, step: int) -> float:
+        """Factor on the exploration sigma at this step: 1 while exploring, falling linearly to
+        0 over the last ``exploration_ramp_s`` of learning, 0 when not exploring."""
+        if not self.explore(step):
+            return 0.0
+        ramp = self.config.exploration_ramp_steps
+        if ramp == 0 or self.phase(step) is not Phase.LEARNING:
+            return 1.0
+        left = self.test_start - step  # 1 .. learning steps
+        return min(1.0, left / ramp)
 
     def eta(self, step: int) -> float:
         """The base learning rate eta_0 during learning, 0 (clamped) otherwise. Annealing

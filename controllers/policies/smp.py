@@ -38,6 +38,12 @@ _PHASE_CODE = {Phase.WASHOUT: 0.0, Phase.LEARNING: 1.0, Phase.TESTING: 2.0, Phas
 BUMP_CODE = -1.0
 
 
+def eligibility_lags(delay_steps: int, window: int) -> tuple[int, ...] | None:
+    """The lags T - window + 1 .. T (clipped at 1); ``None`` for the single lag T."""
+    lags = tuple(range(max(1, delay_steps - window + 1), delay_steps + 1))
+    return None if len(lags) <= 1 else lags
+
+
 def _eta(eta: float | None, n_units: int) -> float:
     """eta_0 as given, else the quadrotor default 4e-4 x 100 / N (docs/learning.md)."""
     return 4e-4 * 100.0 / n_units if eta is None else eta
@@ -83,6 +89,12 @@ class SmpConfig:
     the first climb than 0.1, and 0.3 crashes most seeds (docs/learning.md)."""
     anneal_steps: float | None = None
     """Annealing time constant [steps]; ``None``: :func:`hover_config`'s default."""
+    exploration_ramp_s: float = 0.0
+    """Ramp the exploration sigma down to 0 over the last this many seconds of learning
+    (:attr:`ScheduleConfig.exploration_ramp_s`); 0: stop it abruptly at the test."""
+    eligibility_window: int = 1
+    """Lags the EH update credits: T - window + 1 .. T (at least 1), averaged (an eligibility
+    window, the authors' code option). 1: the paper's single lag T."""
     halts: tuple[tuple[float, float], ...] = ()
     """(t_s, duration_s) windows in which the controller is "halted": the primitive does not
     step and the last command is held (the paper's test perturbation), then it resumes."""
@@ -179,7 +191,9 @@ class SmpPolicy:
             annealed=c.annealed, eta=_eta(c.eta, c.n_units),
             sigma=c.sigma, anneal_steps=c.anneal_steps,
             input_scales=c.input_scales, tau=c.tau,
+            eligibility_lags=eligibility_lags(delay_steps, c.eligibility_window),
             washout_steps=c.washout_steps, testing_s=c.testing_s,
+            exploration_ramp_s=c.exploration_ramp_s,
             learning_s=c.learning_s if learning_s is None else learning_s,
         )  # fmt: skip
         cfg = replace(cfg, output_max=(min(1.0, c.thrust_max),))
@@ -354,6 +368,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--washout-steps", type=int, default=d.washout_steps)
     g.add_argument(
+        "--explore-ramp-s",
+        type=float,
+        default=d.exploration_ramp_s,
+        metavar="S",
+        help="ramp exploration down to 0 over the last S seconds of learning "
+        "(default: %(default)s)",
+    )
+    g.add_argument(
+        "--eligibility-window",
+        type=int,
+        default=d.eligibility_window,
+        metavar="W",
+        help="credit the lags T-W+1..T (averaged) instead of T alone (default: %(default)s)",
+    )
+    g.add_argument(
         "--learn-s",
         type=float,
         default=d.learning_s,
@@ -450,6 +479,8 @@ def build(args: argparse.Namespace) -> SmpPolicy:
             thrust_offset=args.thrust_offset,
             delay_steps=delay,
             washout_steps=args.washout_steps,
+            eligibility_window=args.eligibility_window,
+            exploration_ramp_s=args.explore_ramp_s,
             learning_s=args.learn_s,
             annealed=not args.constant_eta,
             eta=args.eta,
