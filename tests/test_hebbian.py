@@ -190,3 +190,50 @@ def test_scalar_fast_path_matches_general_path() -> None:
     assert np.any(w1)
     np.testing.assert_allclose(w2, np.vstack([w1, w1]), rtol=1e-12)
     assert one.last_dw_norm >= 0.0
+
+
+def _vectorised(eh: ExploratoryHebbian) -> ExploratoryHebbian:
+    """Force the numpy path of a Y = 1 learner (the reference the float path must equal)."""
+    eh._scalar = eh._scalar_learn = False
+    return eh
+
+
+@pytest.mark.parametrize("anneal_steps", [None, 50.0])
+@pytest.mark.parametrize("sigma", [0.0, 0.1])
+def test_float_path_is_bit_identical_to_vectorised(anneal_steps, sigma) -> None:
+    """Y = 1 (hover thrust) runs in python floats; weights, filters, modulator and outputs must
+    be the very same bits as the vectorised path's, annealed or not, with exploration noise."""
+    cfg = HebbianConfig(eta=0.3, exploration_sigma=sigma, delay_steps=2, anneal_steps=anneal_steps)
+    fast = ExploratoryHebbian(cfg, 4, 1, np.random.default_rng(0))
+    ref = _vectorised(ExploratoryHebbian(cfg, 4, 1, np.random.default_rng(0)))
+    w_fast, w_ref = np.zeros((1, 4)), np.zeros((1, 4))
+    rng = np.random.default_rng(5)
+    for k in range(200):
+        reward, y, r = rng.normal(), rng.normal(), rng.normal(size=4)
+        eta = 0.0 if k % 7 == 0 else None
+        m_fast, m_ref = fast.learn(reward, w_fast, eta), ref.learn(reward, w_ref, eta)
+        np.testing.assert_array_equal(m_fast, m_ref)
+        assert fast.last_dw_norm == ref.last_dw_norm
+        scale = 0.37 if k % 5 == 0 else 1.0  # the schedule's exploration ramp
+        out_fast = fast.explore(np.array([y]), r, noise=k % 3 != 0, sigma_scale=scale)
+        out_ref = ref.explore(np.array([y]), r, noise=k % 3 != 0, sigma_scale=scale)
+        assert out_fast.tobytes() == out_ref.tobytes()
+        assert fast.last_noise.tobytes() == ref.last_noise.tobytes()
+    assert np.any(w_fast)
+    assert w_fast.tobytes() == w_ref.tobytes()
+    assert fast.ybar.tobytes() == ref.ybar.tobytes() and fast.pbar.tobytes() == ref.pbar.tobytes()
+
+
+def test_primitive_float_path_is_bit_identical() -> None:
+    """The hover primitive's float path (offset, clip) against its vectorised path."""
+    cfg = hover_config(n_units=20, delay_steps=2, sigma=0.3, washout_steps=5)
+    fast = SensorimotorPrimitive(cfg, np.random.default_rng(3))
+    ref = SensorimotorPrimitive(cfg, np.random.default_rng(3))
+    ref._scalar = False
+    _vectorised(ref.learner)
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        u, reward = rng.normal(size=3) * 3.0, float(rng.normal())
+        assert fast.step(u, reward).tobytes() == ref.step(u, reward).tobytes()
+    assert fast.W_out.tobytes() == ref.W_out.tobytes()
+    assert fast.reservoir.x.tobytes() == ref.reservoir.x.tobytes()

@@ -58,13 +58,19 @@ class ExploratoryHebbian:
         """Steps pushed into the buffer (the index t of the next ``explore``)."""
         self.n_updates = 0
         """Learning steps taken (counts eta annealing time)."""
-        self._dw_norm = 0.0
+        self._dw_norm: float | None = 0.0
         self._zeros = np.zeros(n_outputs)
-        self._nu = self._zeros
+        self._nu: np.ndarray | None = self._zeros
+        self._nu_scalar = 0.0
         self._simple = (
             len(self.lags) == 1 and config.anneal_steps is None and config.weight_norm_bound is None
         )
-        self._scalar = self._simple and n_outputs == 1
+        # Y = 1: python floats instead of numpy calls on 1-element arrays, bit for bit the same
+        # numbers as the vectorised path (tests/test_hebbian.py compares them)
+        self._scalar = n_outputs == 1
+        self._scalar_learn = (
+            n_outputs == 1 and len(self.lags) == 1 and config.weight_norm_bound is None
+        )
         self._last = (0.0, 0)
 
     def explore(
@@ -75,25 +81,10 @@ class ExploratoryHebbian:
         ``noise=False`` (washout, testing) passes y through but keeps the filters and buffer
         running, so learning can start without a transient. ``sigma_scale`` multiplies the
         exploration sigma (the schedule's ramp at the end of learning). Returns a new array."""
+        if self._scalar:
+            return np.array([self.explore_scalar(float(y[0]), r, noise, sigma_scale)])
         c = self.config
         sigma = c.exploration_sigma * sigma_scale
-        if self._scalar:  # Y = 1: python floats, ~3x fewer numpy calls (same numbers)
-            y0 = float(y[0])
-            nu = (
-                self.rng.normal(c.exploration_mu, sigma)
-                if (noise and c.exploration_sigma > 0.0)
-                else 0.0
-            )
-            self._nu = np.array([nu]) if nu else self._zeros
-            yn = y0 + nu
-            yb = c.alpha * float(self.ybar[0]) + (1.0 - c.alpha) * yn
-            self.ybar[0] = yb
-            k = self.n_pushed % self._len
-            self._r[k] = r
-            self._y[k, 0] = yn
-            self._ybar_buf[k, 0] = yb
-            self.n_pushed += 1
-            return np.array([yn])
         if noise and c.exploration_sigma > 0.0:
             self._nu = self.rng.normal(c.exploration_mu, sigma, self.n_outputs)
             y_noisy = y + self._nu
@@ -109,6 +100,31 @@ class ExploratoryHebbian:
         self._ybar_buf[k] = ybar
         self.n_pushed += 1
         return y_noisy
+
+    def explore_scalar(
+        self, y: float, r: np.ndarray, noise: bool = True, sigma_scale: float = 1.0
+    ) -> float:
+        """:meth:`explore` of a single readout (Y = 1) in python floats: returns y_noisy.
+
+        The same draws (one ``normal`` per step, scalar instead of size 1: the same number) and
+        the same float operations as the vectorised path; without noise y passes unchanged."""
+        c = self.config
+        if noise and c.exploration_sigma > 0.0:
+            nu = self.rng.normal(c.exploration_mu, c.exploration_sigma * sigma_scale)
+            self._nu = None  # the array is built only if last_noise is read
+            self._nu_scalar = nu
+            yn = y + nu
+        else:
+            self._nu = self._zeros
+            yn = y
+        yb = c.alpha * float(self.ybar[0]) + (1.0 - c.alpha) * yn
+        self.ybar[0] = yb
+        k = self.n_pushed % self._len
+        self._r[k] = r
+        self._y[k, 0] = yn
+        self._ybar_buf[k, 0] = yb
+        self.n_pushed += 1
+        return yn
 
     def current_eta(self, eta: float | None = None, w_out: np.ndarray | None = None) -> np.ndarray:
         """Per-channel learning rate after annealing and the weight-norm bound."""
@@ -131,9 +147,9 @@ class ExploratoryHebbian:
         = config.eta; 0 = clamped: filters still update, weights do not). The lagged entries are
         those pushed T steps before the *next* push, i.e. the action whose consequence the
         current observation shows. Returns the modulator M_t (Y,)."""
-        c = self.config
-        if self._scalar:
+        if self._scalar_learn:
             return self._learn_scalar(reward, w_out, eta)
+        c = self.config
         if isinstance(reward, float | int):
             p = np.full(self.n_outputs, float(reward))
         else:
@@ -180,7 +196,10 @@ class ExploratoryHebbian:
     def _learn_scalar(
         self, reward: float | np.ndarray, w_out: np.ndarray, eta: float | None
     ) -> np.ndarray:
-        """``learn`` for one channel, one lag, no annealing/bound: the paper's rule in floats."""
+        """``learn`` for one channel, one lag, no weight-norm bound: the paper's rule in floats.
+
+        Annealing as in :meth:`current_eta`; the update ``w += coef r`` is the vectorised path's
+        ``w += 0 + coef r / 1`` without its exact no-op steps, so the weights are the same bits."""
         c = self.config
         p = float(reward) if isinstance(reward, float | int) else float(np.ravel(reward)[0])
         pbar = float(self.pbar[0])
@@ -191,7 +210,10 @@ class ExploratoryHebbian:
             lag = self.lags[0]
             if m and self.n_pushed >= lag:
                 j = (self.n_pushed - lag) % self._len
-                coef = (c.eta if eta is None else eta) * float(self._y[j, 0] - self._ybar_buf[j, 0])
+                base = c.eta if eta is None else eta
+                if c.anneal_steps is not None:
+                    base = base / (1.0 + self.n_updates / c.anneal_steps)
+                coef = base * float(self._y[j, 0] - self._ybar_buf[j, 0])
                 row = w_out[0]
                 row += coef * self._r[j]
                 self._last = (coef, j)
@@ -205,10 +227,15 @@ class ExploratoryHebbian:
         """|dW| of the last ``learn`` call (read it before the next ``explore``)."""
         if self._dw_norm is None:
             coef, j = self._last
-            self._dw_norm = abs(coef) * float(np.sqrt(self._r[j] @ self._r[j]))
+            if self._simple:
+                self._dw_norm = abs(coef) * float(np.sqrt(self._r[j] @ self._r[j]))
+            else:  # as the vectorised path computes it
+                self._dw_norm = float(np.linalg.norm(coef * self._r[j]))
         return self._dw_norm
 
     @property
     def last_noise(self) -> np.ndarray:
         """The exploration noise nu added at the last ``explore``."""
+        if self._nu is None:
+            self._nu = np.array([self._nu_scalar])
         return self._nu

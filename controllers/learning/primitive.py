@@ -58,6 +58,10 @@ class SensorimotorPrimitive:
         self._lo = np.asarray(config.output_min, dtype=float)
         self._hi = np.asarray(config.output_max, dtype=float)
         self._u = np.zeros(rc.n_inputs)
+        # one readout (hover thrust): offset, noise and clip in python floats (same numbers)
+        self._scalar = rc.n_outputs == 1
+        self._offset0 = float(self._offset[0])
+        self._lo0, self._hi0 = float(self._lo[0]), float(self._hi[0])
         self.step_count = 0
         self.frozen = False
         """If True: no learning and no exploration whatever the schedule says (fly a primitive)."""
@@ -84,11 +88,15 @@ class SensorimotorPrimitive:
         np.multiply(inputs, self._in_scale, out=self._u)
         y = self.reservoir.step(self._u)
         self.last_readout = y.copy()
-        y_noisy = self.learner.explore(
-            y, self.reservoir.r, noise=sigma_scale > 0.0, sigma_scale=sigma_scale
-        )
-        self.reservoir.set_feedback(y_noisy)
-        self.last_command = np.clip(self._offset + y_noisy, self._lo, self._hi)
+        noise = sigma_scale > 0.0
+        if self._scalar:
+            yn = self.learner.explore_scalar(float(y[0]), self.reservoir.r, noise, sigma_scale)
+            self.reservoir.set_feedback(yn)
+            self.last_command = np.array([clip(self._offset0 + yn, self._lo0, self._hi0)])
+        else:
+            y_noisy = self.learner.explore(y, self.reservoir.r, noise, sigma_scale)
+            self.reservoir.set_feedback(y_noisy)
+            self.last_command = np.clip(self._offset + y_noisy, self._lo, self._hi)
         self.step_count += 1
         return self.last_command.copy()
 
@@ -129,6 +137,13 @@ class SensorimotorPrimitive:
         prim = cls(config, rng, reservoir=reservoir)
         prim.frozen = frozen
         return prim
+
+
+def clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of one float64, exactly: NaN propagates, and at a bound the bound is returned
+    (``min(max(x, lo), hi)`` would keep -0.0 against a bound of 0.0)."""
+    m = x if (x != x or x > lo) else lo
+    return m if (m != m or m < hi) else hi
 
 
 def hover_config(

@@ -142,7 +142,7 @@ class Reservoir:
         self.z_fb[:] = self.y
         return self.y
 
-    def set_feedback(self, z: np.ndarray) -> None:
+    def set_feedback(self, z: np.ndarray | float) -> None:
         """What the readout feedback W_f z will see on the next step (the efference copy)."""
         self.z_fb[:] = z
 

@@ -145,13 +145,39 @@ class PidPolicy:
 
     def step(self, est, t_s: float) -> tuple[AttitudeThrust, dict[str, float]]:
         cfg = self.cfg
-        ga, gl = cfg.altitude, cfg.lateral
+        dt = self._advance(t_s)
+        agl = est.agl_m
+        err, p_term, i_term, d_term, a_z = self._vertical(est, agl, dt)
+        roll, pitch, vn_ref, ve_ref, a_n, a_e = self._lateral(est, agl, dt)
+        thrust = thrust_from_accel(a_z, cfg.hover_thrust, cfg.thrust_offset, roll, pitch)
+        thrust = clamp(thrust, cfg.thrust_min, cfg.thrust_max)
+        self._last_thrust = thrust
+        signals = {
+            "alt_sp_m": cfg.alt_sp_m, "alt_ref_m": self.alt_ref, "alt_err_m": err,
+            "alt_p": p_term, "alt_i": i_term, "alt_d": d_term, "az_cmd_mps2": a_z,
+            "vn_ref_mps": vn_ref, "ve_ref_mps": ve_ref, "an_cmd_mps2": a_n, "ae_cmd_mps2": a_e,
+            "yaw_sp_rad": self.yaw_sp,
+        }  # fmt: skip
+        return AttitudeThrust(roll, pitch, self.yaw_sp, thrust), signals
+
+    def attitude_step(self, est, t_s: float) -> tuple[float, float, float]:
+        """(roll, pitch, yaw) of the lateral position hold alone, for a policy that commands
+        thrust itself (``fly smp``): :meth:`step` without the altitude loop, whose state the
+        lateral hold does not read."""
+        dt = self._advance(t_s)
+        roll, pitch, *_ = self._lateral(est, est.agl_m, dt)
+        return roll, pitch, self.yaw_sp
+
+    def _advance(self, t_s: float) -> float:
+        """The time step since the last call [s], bounded to 0..0.2 s."""
         dt = 0.0 if self._t_prev is None else max(0.0, t_s - self._t_prev)
         self._t_prev = t_s
-        dt = min(dt, 0.2)  # a gap in the samples must not dump a huge integral step
+        return min(dt, 0.2)  # a gap in the samples must not dump a huge integral step
 
-        # ---- vertical
-        agl = est.agl_m
+    def _vertical(self, est, agl: float, dt: float) -> tuple[float, float, float, float, float]:
+        """Altitude loop: (error, P, I, D, a_z demand) [m, m/s^2]."""
+        cfg = self.cfg
+        ga = cfg.altitude
         climb = -float(est.vel_ned_mps[2])
         self.alt_ref = ramp(self.alt_ref, cfg.alt_sp_m, ga.climb_rate_mps, ga.descent_rate_mps, dt)
         if self.alt_ref == cfg.alt_sp_m:
@@ -172,8 +198,14 @@ class PidPolicy:
             self.alt_i = clamp(self.alt_i, -lim, lim)
         i_term = ga.ki * self.alt_i
         a_z = clamp(p_term + i_term + d_term, -ga.accel_limit_mps2, ga.accel_limit_mps2)
+        return err, p_term, i_term, d_term, a_z
 
-        # ---- lateral
+    def _lateral(
+        self, est, agl: float, dt: float
+    ) -> tuple[float, float, float, float, float, float]:
+        """Position -> velocity -> acceleration cascade: (roll, pitch, vn_ref, ve_ref, a_n, a_e)."""
+        cfg = self.cfg
+        gl = cfg.lateral
         pn, pe = float(est.pos_ned_m[0]), float(est.pos_ned_m[1])
         vn, ve = float(est.vel_ned_mps[0]), float(est.vel_ned_mps[1])
         vn_ref = gl.kp_pos * (cfg.north_sp_m - pn)
@@ -198,14 +230,4 @@ class PidPolicy:
         if not airborne:  # no tilting on the ground: it only scrapes the gear
             a_n = a_e = 0.0
         roll, pitch = accel_to_tilt(a_n, a_e, self.yaw_sp)
-
-        thrust = thrust_from_accel(a_z, cfg.hover_thrust, cfg.thrust_offset, roll, pitch)
-        thrust = clamp(thrust, cfg.thrust_min, cfg.thrust_max)
-        self._last_thrust = thrust
-        signals = {
-            "alt_sp_m": cfg.alt_sp_m, "alt_ref_m": self.alt_ref, "alt_err_m": err,
-            "alt_p": p_term, "alt_i": i_term, "alt_d": d_term, "az_cmd_mps2": a_z,
-            "vn_ref_mps": vn_ref, "ve_ref_mps": ve_ref, "an_cmd_mps2": a_n, "ae_cmd_mps2": a_e,
-            "yaw_sp_rad": self.yaw_sp,
-        }  # fmt: skip
-        return AttitudeThrust(roll, pitch, self.yaw_sp, thrust), signals
+        return roll, pitch, vn_ref, ve_ref, a_n, a_e

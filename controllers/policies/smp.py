@@ -18,6 +18,7 @@ Registration: importing this module registers the ``smp`` subcommand; it is pick
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from dataclasses import dataclass, replace
@@ -244,12 +245,12 @@ class SmpPolicy:
         return any(t0 <= t_s < t0 + d for t0, d in self.cfg.halts)
 
     def step(self, est, t_s: float) -> tuple[AttitudeThrust, dict[str, float]]:
-        if self._last is not None and self.halted(t_s):
+        if self.cfg.halts and self._last is not None and self.halted(t_s):
             # "halting controller execution ..., propagating the last motor command emitted"
             cmd, signals = self._last
             return cmd, {**signals, "halted": 1.0}
-        att, _ = self.lateral.step(est, t_s)
         if self.lateral_primitive is not None:
+            att, _ = self.lateral.step(est, t_s)
             cmd = self._lateral_step(est, att)
             prim = self.lateral_primitive
             signals = {name: float("nan") for name in self.signal_names}
@@ -261,6 +262,7 @@ class SmpPolicy:
             )  # fmt: skip
             self._last = (cmd, signals)
             return cmd, signals
+        roll, pitch, yaw = self.lateral.attitude_step(est, t_s)  # thrust is ours
         p = float(est.agl_m)
         v = -float(est.vel_ned_mps[2])
         a = -float(est.accel_ned_mps2[2])
@@ -285,7 +287,7 @@ class SmpPolicy:
             thrust = float(prim.step(np.array([p, v, a]), reward)[0])
             y = float(prim.last_readout[0])
             mod = float(prim.learner.modulator[0])
-            w = float(np.linalg.norm(prim.W_out))
+            w = _norm(prim.W_out)
         if phase != self._last_phase:
             names = {0.0: "washout", 1.0: "learning (EH)", 2.0: "test (eta = 0)", 3.0: "done"}
             if phase in names:
@@ -302,7 +304,7 @@ class SmpPolicy:
                 self._states.append(self.primitive.reservoir.r.astype(np.float32))
                 self._state_rows.append((t_s, phase, p, thrust))
         self._n_steps += 1
-        cmd = AttitudeThrust(att.roll_rad, att.pitch_rad, att.yaw_rad, thrust)
+        cmd = AttitudeThrust(roll, pitch, yaw, thrust)
         self._last = (cmd, signals)
         return cmd, signals
 
@@ -323,6 +325,13 @@ class SmpPolicy:
             path, r=r, t_s=rows[:, 0], phase=rows[:, 1], agl_m=rows[:, 2], thrust=rows[:, 3]
         )
         return path
+
+
+def _norm(w: np.ndarray) -> float:
+    """``np.linalg.norm(w)`` (Frobenius) without its argument handling: the same dot product
+    and correctly rounded square root, so the same bits."""
+    flat = w.ravel(order="K")
+    return math.sqrt(flat.dot(flat))
 
 
 def _say(text: str) -> None:
