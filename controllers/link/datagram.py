@@ -32,10 +32,21 @@ _MAGIC_V2 = 0xFD
 _HEADER_V2 = 10
 
 
+def _one(index: int):
+    """``itemgetter`` for one index that still returns a tuple (as it does for several)."""
+
+    def get(t: tuple) -> tuple:
+        return (t[index],)
+
+    return get
+
+
 class _FrameType:
     """What decoding one message id needs, computed once from pymavlink's message class."""
 
-    __slots__ = ("base", "cls", "crc_extra", "getter", "names", "size", "slices", "unpack")
+    __slots__ = (
+        "base", "cls", "crc_extra", "getter", "lists", "names", "size", "strings", "unpack",
+    )  # fmt: skip
 
     def __init__(self, cls, dialect) -> None:
         self.cls = cls
@@ -44,12 +55,20 @@ class _FrameType:
         self.unpack = cls.unpacker.unpack
         lengths = list(cls.lengths)
         self.names = tuple(cls.fieldnames)
-        simple = sum(lengths) == len(lengths) and "char" not in cls.fieldtypes
-        # scalar fields only: one C-level reorder from wire order to declaration order
-        self.getter = itemgetter(*cls.orders) if simple and len(cls.orders) > 1 else None
-        # (start, length) in the flat unpacked tuple of every field, in declaration order
+        # where each field (declaration order) starts in the flat unpacked tuple (wire order)
         starts = [sum(lengths[:o]) for o in range(len(lengths))]
-        self.slices = tuple((starts[o], lengths[o]) for o in cls.orders)
+        first = [starts[o] for o in cls.orders]
+        # one C-level pick of every field's first value; then the few fields that need more
+        self.getter = itemgetter(*first) if len(first) > 1 else _one(first[0] if first else 0)
+        zero = self.unpack(bytes(self.size))  # a value of each field's Python type
+        lists, strings = [], []
+        for name, o in zip(self.names, cls.orders, strict=True):
+            if isinstance(zero[starts[o]], bytes):
+                strings.append(name)  # char[N]: bytes without the NUL padding
+            elif lengths[o] != 1:
+                lists.append((name, starts[o], starts[o] + lengths[o]))  # arrays: lists
+        self.lists = tuple(lists)
+        self.strings = tuple(strings)
         proto = cls.__new__(cls)
         dialect.MAVLink_message.__init__(proto, cls.id, cls.msgname)
         proto._fieldnames = cls.fieldnames
@@ -138,16 +157,11 @@ class DatagramParser:
                 payload = payload[:size]
             t = ft.unpack(payload)
             d = ft.base.copy()
-            if ft.getter is not None:
-                d.update(zip(ft.names, ft.getter(t), strict=True))
-            else:
-                for name, (start, length) in zip(ft.names, ft.slices, strict=True):
-                    v = t[start]
-                    if length != 1 and not isinstance(v, bytes):
-                        v = list(t[start : start + length])
-                    elif isinstance(v, bytes):
-                        v = v.rstrip(b"\x00")
-                    d[name] = v
+            d.update(zip(ft.names, ft.getter(t), strict=False))  # same length by construction
+            for name, start, stop in ft.lists:
+                d[name] = list(t[start:stop])
+            for name in ft.strings:
+                d[name] = d[name].rstrip(b"\x00")
             msgbuf = bytearray(data[i:end])
             d["_msgbuf"] = msgbuf
             d["_payload"] = msgbuf[6:-2]
