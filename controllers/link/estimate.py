@@ -100,6 +100,11 @@ assert len(fields(Estimate)) == 12
 class EstimateBuilder:
     """Keeps the latest of every source message; :meth:`on_local_position` makes an Estimate."""
 
+    #: The message types :meth:`on_typed` reads (besides the clock, LOCAL_POSITION_NED).
+    SOURCES = (
+        "ATTITUDE_QUATERNION", "ATTITUDE", "HIGHRES_IMU", "DISTANCE_SENSOR", "EXTENDED_SYS_STATE",
+    )  # fmt: skip
+
     def __init__(self, range_max_age_s: float = 0.5) -> None:
         self.range_max_age_s = range_max_age_s
         self._q: tuple[float, float, float, float] | None = None
@@ -116,6 +121,7 @@ class EstimateBuilder:
             "DISTANCE_SENSOR": self._on_distance_sensor,
             "EXTENDED_SYS_STATE": self._on_extended_sys_state,
         }
+        assert tuple(self._handlers) == self.SOURCES
 
     def on_typed(self, mtype: str, msg) -> None:
         """Feed any non-clock message of type ``mtype`` (``msg.get_type()``; unknown: ignored)."""

@@ -61,6 +61,11 @@ from .urls import DEFAULT_URL, parse_url
 TYPE_MASK_ATTITUDE_THRUST = 0x07  # ignore body roll/pitch/yaw rates: quaternion + thrust
 LANDED_NAMES = {0: "UNDEFINED", 1: "ON_GROUND", 2: "IN_AIR", 3: "TAKEOFF", 4: "LANDING"}
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+#: The message types ``Session._dispatch`` handles itself (the estimate's sources aside).
+SESSION_MESSAGES = (
+    "LOCAL_POSITION_NED", "HEARTBEAT", "COMMAND_ACK", "SYS_STATUS", "EXTENDED_SYS_STATE",
+    "STATUSTEXT",
+)  # fmt: skip
 
 
 class Phase(Enum):
@@ -118,6 +123,7 @@ class Session:
         self.builder = EstimateBuilder()
         self.phase = Phase.CONNECTING
         self.conn = None
+        self._parser: DatagramParser | None = None  # UDP links
         self._parse = None  # set with the connection: DatagramParser.parse or parse_buffer
         self._pending = None  # UDP: poll(0) of the socket (is another datagram waiting?)
         self._setpoint: SetpointFramer | None = None
@@ -163,6 +169,7 @@ class Session:
         self._yaw_hold = 0.0
         self._signals: dict[str, float] = {}
         self._raw_thrust = float("nan")
+        self._nan_signals: tuple[float, ...] = ()
         self.log: CsvLog | None = None
 
     # ------------------------------------------------------------------ output
@@ -228,7 +235,8 @@ class Session:
             self.say("MAVLink 2 signing: outgoing messages signed")
         # UDP: whole datagrams, decoded without pymavlink's byte-wise state machine
         udp = self.link.scheme in ("udpin", "udpout")
-        self._parse = DatagramParser(self.conn.mav).parse if udp else self.conn.mav.parse_buffer
+        self._parser = DatagramParser(self.conn.mav) if udp else None
+        self._parse = self._parser.parse if self._parser else self.conn.mav.parse_buffer
         if udp and hasattr(select, "poll"):
             poller = select.poll()
             poller.register(self.conn.fd, select.POLLIN)
@@ -240,6 +248,7 @@ class Session:
              "policy_thrust_norm", *self.policy.signal_names, "event"]
         )  # fmt: skip
         self.log = CsvLog(cfg.log_path, columns)
+        self._nan_signals = (math.nan,) * len(self.policy.signal_names)  # defaults of the row
         try:
             self._wait_heartbeat()
             self._wait_first_sample()
@@ -271,30 +280,44 @@ class Session:
         LOCAL_POSITION_NED) is not lost, so the first step does not wait for a re-sent burst.
         """
         backlog = self._backlog
+        if not backlog:
+            backlog.extend(self._receive(timeout_wall_s))
+        while backlog:
+            yield backlog.popleft()
+
+    def _receive(self, timeout_wall_s: float) -> list:
+        """The backlog, else every message of the datagrams that arrive within the timeout.
+
+        A list, not a generator: the flight loop dispatches it in a plain ``for`` loop (one
+        generator resumption per message was a measurable part of a step).
+        """
+        backlog = self._backlog
         if backlog:
-            while backlog:
-                yield backlog.popleft()
-            return
+            msgs = list(backlog)
+            backlog.clear()
+            return msgs
         conn = self.conn
+        pending = self._pending
         try:
-            ready, _, _ = select.select([conn.fd], [], [], timeout_wall_s)
+            if pending is not None:  # poll: no fd lists built per call, as select needs
+                ready = pending(max(0.0, timeout_wall_s) * 1000.0)
+            else:
+                ready, _, _ = select.select([conn.fd], [], [], timeout_wall_s)
         except (OSError, ValueError):
             ready = [True]
         if not ready:
-            return
+            return []
         parse = self._parse or conn.mav.parse_buffer
-        pending = self._pending
+        out: list = []
         while True:
             data = conn.recv()
             if not data:
-                return
+                return out
             msgs = parse(data)
             if msgs:
-                backlog.extend(msgs)
-                while backlog:
-                    yield backlog.popleft()
+                out += msgs
             if pending is not None and not pending(0):
-                return  # drained (an empty recv would cost a raised EAGAIN)
+                return out  # drained (an empty recv would cost a raised EAGAIN)
 
     def _send_own_heartbeat(self) -> None:
         self.conn.mav.heartbeat_send(
@@ -370,6 +393,11 @@ class Session:
         # the flavour's message hook, unless it is the base class's no-op
         hook = type(self.flavor).on_message
         self._flavor_watch = None if hook is AutopilotFlavor.on_message else self.flavor.on_message
+        if self._flavor_watch is None and self._parser is not None:
+            # nobody else reads messages: frames of other types (GPS, battery, ... about one in
+            # seven) are still CRC-checked but not decoded
+            names = (*SESSION_MESSAGES, *EstimateBuilder.SOURCES)
+            self._parser.wanted = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in names)
         self.cmds = CommandManager(self.target_system, self.target_component)
         self._on_heartbeat(msg)
         self.last_hb_wall = time.monotonic()
@@ -407,9 +435,12 @@ class Session:
         )
 
     def _loop(self) -> None:
+        receive, dispatch = self._receive, self._dispatch
         while self.phase is not Phase.DONE:
-            for _msg in self._read(0.05):
-                if self._dispatch(_msg) and self.phase is Phase.DONE:
+            msgs = receive(0.05)
+            for k, msg in enumerate(msgs):
+                if dispatch(msg) and self.phase is Phase.DONE:
+                    self._backlog.extend(msgs[k + 1 :])  # as _read leaves them
                     break
             if self.phase is Phase.DONE:
                 break
@@ -537,7 +568,7 @@ class Session:
         self.log.write(
             [t, est.time_boot_ms, self.phase.value, int(self.armed), self.mode, *est.as_row(),
              cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, cmd.thrust_norm, self._raw_thrust,
-             *(self._signals.get(k, float("nan")) for k in self.policy.signal_names),
+             *map(self._signals.get, self.policy.signal_names, self._nan_signals),
              ";".join(self._events)]
         )  # fmt: skip
         self._events.clear()
