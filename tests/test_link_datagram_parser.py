@@ -169,3 +169,20 @@ def test_decoder_on_the_vehicles_dialect_matches_pymavlink():
         for m in (ref, fast):
             m.buf, m.buf_index = bytearray(), 0
             m.expected_length = common.HEADER_LEN_V1 + 2
+
+
+def test_light_messages_carry_the_same_fields():
+    """``light`` ids: the fields and header ids of pymavlink's message, nothing else."""
+    frames = _frames()
+    ref = _mav(255, 191)
+    light_ids = {ref_msg.get_msgId() for ref_msg in ref.parse_buffer(b"".join(frames)) or []}
+    fast = DatagramParser(_mav(255, 191), light=light_ids)
+    full = _mav(255, 191)
+    for d in frames:
+        (want,) = full.parse_buffer(d) or []
+        (got,) = fast.parse(d)
+        assert got.get_type() == want.get_type() and got.get_msgId() == want.get_msgId()
+        assert got.get_srcSystem() == want.get_srcSystem() == 1
+        assert got.get_srcComponent() == want.get_srcComponent()
+        fields = {k: getattr(want, k) for k in want.get_fieldnames()}
+        assert {k: getattr(got, k) for k in fields} == fields

@@ -41,11 +41,38 @@ def _one(index: int):
     return get
 
 
+class LightMessage:
+    """A decoded frame as our own code reads it: the fields as attributes and the accessors
+    ``get_type``, ``get_msgId``, ``get_srcSystem``, ``get_srcComponent`` — not the rest of a
+    pymavlink message (``_msgbuf``, ``_header``, ``to_dict`` ...), whose construction was most of
+    the decoding cost. Only for the ids a :class:`DatagramParser` is asked to decode ``light``.
+    """
+
+    _msgname = ""
+    _msg_id = -1
+
+    def get_type(self) -> str:
+        return self._msgname
+
+    def get_msgId(self) -> int:  # noqa: N802 - pymavlink's name
+        return self._msg_id
+
+    def get_srcSystem(self) -> int:  # noqa: N802 - pymavlink's name
+        return self._src_system
+
+    def get_srcComponent(self) -> int:  # noqa: N802 - pymavlink's name
+        return self._src_component
+
+    def __repr__(self) -> str:
+        return f"{self._msgname} {vars(self)}"
+
+
 class _FrameType:
     """What decoding one message id needs, computed once from pymavlink's message class."""
 
     __slots__ = (
-        "base", "cls", "crc_extra", "getter", "lists", "names", "size", "strings", "unpack",
+        "base", "cls", "crc_extra", "getter", "light", "lists", "names", "size", "strings",
+        "unpack",
     )  # fmt: skip
 
     def __init__(self, cls, dialect) -> None:
@@ -69,6 +96,8 @@ class _FrameType:
                 lists.append((name, starts[o], starts[o] + lengths[o]))  # arrays: lists
         self.lists = tuple(lists)
         self.strings = tuple(strings)
+        attrs = {"_msgname": cls.msgname, "_msg_id": cls.id}  # field names never start with _
+        self.light = type(f"Light{cls.__name__}", (LightMessage,), attrs)
         proto = cls.__new__(cls)
         dialect.MAVLink_message.__init__(proto, cls.id, cls.msgname)
         proto._fieldnames = cls.fieldnames
@@ -91,11 +120,18 @@ class DatagramParser:
 
     ``wanted``: optional set of message ids to decode; frames of other ids are still framed and
     CRC-checked (and counted in ``skipped``) but not decoded into message objects.
+    ``light``: ids decoded as :class:`LightMessage` (fields and header ids only) instead.
     """
 
-    def __init__(self, mav, wanted: frozenset[int] | set[int] | None = None) -> None:
+    def __init__(
+        self,
+        mav,
+        wanted: frozenset[int] | set[int] | None = None,
+        light: frozenset[int] | set[int] = frozenset(),
+    ) -> None:
         self.mav = mav
         self.wanted = frozenset(wanted) if wanted is not None else None
+        self.light = frozenset(light)
         self.skipped = 0
         # the dialect of the parser we stand in for (mavutil's, or e.g. v20 common): its message
         # classes are the ones pymavlink would build
@@ -131,6 +167,7 @@ class DatagramParser:
         header = self._dialect.MAVLink_header
         new = object.__new__
         wanted = self.wanted
+        light = self.light
         n = len(data)
         i = 0
         while i + _HEADER_V2 + 2 <= n and data[i] == _MAGIC_V2 and data[i + 2] == 0:
@@ -156,6 +193,19 @@ class DatagramParser:
             elif plen > size:
                 payload = payload[:size]
             t = ft.unpack(payload)
+            if msg_id in light:
+                d = dict(zip(ft.names, ft.getter(t), strict=False))
+                for name, start, stop in ft.lists:
+                    d[name] = list(t[start:stop])
+                for name in ft.strings:
+                    d[name] = d[name].rstrip(b"\x00")
+                d["_src_system"] = data[i + 5]
+                d["_src_component"] = data[i + 6]
+                m = new(ft.light)
+                m.__dict__ = d
+                out.append(m)
+                i = end
+                continue
             d = ft.base.copy()
             d.update(zip(ft.names, ft.getter(t), strict=False))  # same length by construction
             for name, start, stop in ft.lists:

@@ -398,6 +398,9 @@ class Session:
             # seven) are still CRC-checked but not decoded
             names = (*SESSION_MESSAGES, *EstimateBuilder.SOURCES)
             self._parser.wanted = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in names)
+            # the per-tick messages only the estimate reads: fields only, no pymavlink object
+            light = ("LOCAL_POSITION_NED", *EstimateBuilder.SOURCES)
+            self._parser.light = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in light)
         self.cmds = CommandManager(self.target_system, self.target_component)
         self._on_heartbeat(msg)
         self.last_hb_wall = time.monotonic()
