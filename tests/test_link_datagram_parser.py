@@ -8,7 +8,7 @@ import random
 os.environ.setdefault("MAVLINK20", "1")
 
 from controllers.link.connection import mavlink
-from controllers.link.datagram import DatagramParser
+from controllers.link.datagram import DatagramParser, LightMessage
 
 
 def _mav(system: int = 1, component: int = 1):
@@ -172,15 +172,15 @@ def test_decoder_on_the_vehicles_dialect_matches_pymavlink():
 
 
 def test_light_messages_carry_the_same_fields():
-    """``light`` ids: the fields and header ids of pymavlink's message, nothing else."""
+    """``light`` ids: the fields and header ids of the full message, nothing else."""
     frames = _frames()
-    ref = _mav(255, 191)
-    light_ids = {ref_msg.get_msgId() for ref_msg in ref.parse_buffer(b"".join(frames)) or []}
+    full = DatagramParser(_mav(255, 191))
+    light_ids = {m.get_msgId() for m in full.parse(b"".join(frames))}
     fast = DatagramParser(_mav(255, 191), light=light_ids)
-    full = _mav(255, 191)
     for d in frames:
-        (want,) = full.parse_buffer(d) or []
+        (want,) = full.parse(d)
         (got,) = fast.parse(d)
+        assert type(got).__mro__[1] is LightMessage
         assert got.get_type() == want.get_type() and got.get_msgId() == want.get_msgId()
         assert got.get_srcSystem() == want.get_srcSystem() == 1
         assert got.get_srcComponent() == want.get_srcComponent()
