@@ -172,7 +172,7 @@ def compare_trees(args: argparse.Namespace, fly_args: list[str]) -> None:
     for rep in range(args.repeat):
         for tree in args.trees:
             env = dict(os.environ, PYTHONPATH=str(Path(tree).resolve()))
-            cmd = [sys.executable, __file__, str(args.run_dir), "--json", "--", *fly_args]
+            cmd = [sys.executable, __file__, "--json", str(args.run_dir), "--", *fly_args]
             res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
             r = json.loads(res.stdout.strip().splitlines()[-1])
             results[tree].append(r)
