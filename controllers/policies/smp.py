@@ -18,6 +18,7 @@ Registration: importing this module registers the ``smp`` subcommand; it is pick
 from __future__ import annotations
 
 import argparse
+import copy
 import math
 import os
 import sys
@@ -29,6 +30,7 @@ import numpy as np
 from ..learning.config import HebbianConfig, PrimitiveConfig, ReservoirConfig, ScheduleConfig
 from ..learning.delay import DelayEstimate, bump_sequence, estimate_delay
 from ..learning.primitive import SensorimotorPrimitive, hover_config
+from ..learning.reservoir import Reservoir
 from ..learning.rewards import hover_reward
 from ..learning.schedule import Phase
 from . import PolicyEntry, register
@@ -141,6 +143,7 @@ class SmpPolicy:
         self._state_rows: list[tuple[float, float, float, float]] = []
         self._n_steps = 0
         self._last_phase = BUMP_CODE
+        self._reservoir: Reservoir | None = None  # drawn before the flight (bump: see _setup)
         self._setup()
 
     def _setup(self) -> None:
@@ -157,6 +160,7 @@ class SmpPolicy:
                 amplitude=c.bump_amplitude, low=0.0, high=c.thrust_max,
             )  # fmt: skip
             self.delay_steps = 0
+            self._reservoir = self._early_reservoir()
         else:
             self._make_primitive(c.delay_steps)
 
@@ -185,7 +189,11 @@ class SmpPolicy:
         self._make_primitive(delay.lag, learning_s=c.learning_s - extra_s)
         _say(f"[t={t_s:.1f} s] delay estimate {delay.profile()}")
 
-    def _make_primitive(self, delay_steps: int, learning_s: float | None = None) -> None:
+    def _primitive_config(
+        self, delay_steps: int, learning_s: float | None = None
+    ) -> PrimitiveConfig:
+        """The hover primitive's configuration for the delay T (``learning_s``: shortened by
+        extra bump rounds)."""
         c = self.cfg
         cfg = hover_config(
             n_units=c.n_units, delay_steps=delay_steps, thrust_offset=c.thrust_offset,
@@ -197,8 +205,24 @@ class SmpPolicy:
             exploration_ramp_s=c.exploration_ramp_s,
             learning_s=c.learning_s if learning_s is None else learning_s,
         )  # fmt: skip
-        cfg = replace(cfg, output_max=(min(1.0, c.thrust_max),))
-        self.primitive = SensorimotorPrimitive(cfg, self._prim_rng)
+        return replace(cfg, output_max=(min(1.0, c.thrust_max),))
+
+    def _early_reservoir(self) -> Reservoir:
+        """The reservoir the primitive gets after the bump, drawn now, before the flight.
+
+        Why: drawing it (W_res's eigenvalues) took 0.1-0.5 s of wall time on a loaded machine in
+        the step that ends the bump, close to or beyond the 0.5 s a lockstep vehicle waits for an
+        answer before it runs on without one. Same numbers: it is drawn from a copy of the
+        primitive's generator, whose first child stream is the one ``SensorimotorPrimitive``
+        would spawn for it (the delay T does not enter the reservoir's configuration).
+        """
+        res_rng, _ = copy.deepcopy(self._prim_rng).spawn(2)
+        return Reservoir(self._primitive_config(1).reservoir, res_rng)
+
+    def _make_primitive(self, delay_steps: int, learning_s: float | None = None) -> None:
+        cfg = self._primitive_config(delay_steps, learning_s)
+        self.primitive = SensorimotorPrimitive(cfg, self._prim_rng, reservoir=self._reservoir)
+        self._reservoir = None
         self.delay_steps = delay_steps
 
     def _make_lateral(self) -> None:
