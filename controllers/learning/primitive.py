@@ -57,7 +57,6 @@ class SensorimotorPrimitive:
         self._offset = np.asarray(config.output_offset, dtype=float)
         self._lo = np.asarray(config.output_min, dtype=float)
         self._hi = np.asarray(config.output_max, dtype=float)
-        self._u = np.zeros(rc.n_inputs)
         # one readout (hover thrust): offset, noise and clip in python floats (same numbers)
         self._scalar = rc.n_outputs == 1
         self._offset0 = float(self._offset[0])
@@ -85,8 +84,7 @@ class SensorimotorPrimitive:
         sigma_scale = 0.0 if self.frozen else self.schedule.exploration_scale(t)
         if reward is not None:
             self.learner.learn(reward, self.reservoir.W_out, eta)
-        np.multiply(inputs, self._in_scale, out=self._u)
-        y = self.reservoir.step(self._u)
+        y = self.reservoir.step(inputs, self._in_scale)
         self.last_readout = y.copy()
         noise = sigma_scale > 0.0
         if self._scalar:

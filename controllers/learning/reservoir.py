@@ -123,14 +123,19 @@ class Reservoir:
         self._one_minus_tau = 1.0 - c.tau
         self._noise_lo, self._noise_hi = -c.state_noise, c.state_noise
 
-    def step(self, u: np.ndarray) -> np.ndarray:
+    def step(self, u: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
         """Advance one step with input u (U,); returns the clean readout y = W_out r (Y,).
 
+        ``scale``: optional per-input factors, u * scale written straight into the step vector
+        (what a primitive's input scaling needs, in one numpy call instead of two).
         The returned array is the reservoir's own buffer (``self.y``), overwritten next step:
         copy it if you keep it. After the step ``z_fb`` is reset to y; call ``set_feedback`` to
         feed back something else (e.g. the noisy readout) on the next step.
         """
-        self._u_view[:] = u
+        if scale is None:
+            self._u_view[:] = u
+        else:
+            np.multiply(u, scale, out=self._u_view)
         tmp = np.dot(self._M, self._v, out=self._tmp)  # tau * dx (uses r_t, u_t, z_t)
         x = self.x
         x *= self._one_minus_tau
