@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from harness.dynamics.frames import euler_to_quat, offset_lat_lon_deg
+from harness.dynamics.frames import offset_lat_lon_deg, quat_from_euler
 from harness.dynamics.state import VehicleState, replace_state
 
 
@@ -33,18 +33,35 @@ def gauss_markov_step(
     value: np.ndarray, sigma: np.ndarray, dt_s: float, tc_s: float, noise: np.ndarray
 ) -> np.ndarray:
     """x <- phi x + sqrt(1 - phi^2) sigma w: stationary std ``sigma``, correlation time ``tc``."""
+    phi, gain = _gauss_markov_coefficients(dt_s, tc_s)
+    return phi * value + gain * sigma * noise
+
+
+def _gauss_markov_coefficients(dt_s: float, tc_s: float) -> tuple[float, float]:
+    """``phi`` and ``sqrt(1 - phi^2)`` of :func:`gauss_markov_step`."""
     phi = math.exp(-dt_s / tc_s) if tc_s > 0 else 0.0
-    return phi * value + math.sqrt(1.0 - phi * phi) * sigma * noise
+    return phi, math.sqrt(1.0 - phi * phi)
 
 
 class EstimatorModel:
-    """Error state: 9 Gauss-Markov processes (position NED, velocity NED, roll/pitch/yaw)."""
+    """Error state: 9 Gauss-Markov processes (position NED, velocity NED, roll/pitch/yaw).
+
+    Speed: the error lives in plain floats and the estimate's vectors are built in one array
+    (handed out as views, like :meth:`QuadrotorFdm.state`): nine-element numpy arithmetic costs
+    more in call overhead than it computes. The arithmetic is :func:`gauss_markov_step`'s, term
+    for term in the same order, so the values are bit for bit the same.
+    """
 
     def __init__(self, config: EstimatorConfig, rng: np.random.Generator) -> None:
         self.config = config
         self._rng = rng
-        self.error = np.zeros(9)
+        self._error: list[float] = [0.0] * 9
         self._last_t: float | None = None
+
+    @property
+    def error(self) -> np.ndarray:
+        """The current estimation error (position NED, velocity NED, roll/pitch/yaw), (9,)."""
+        return np.array(self._error)
 
     def _sigmas(self) -> tuple[float, ...]:
         c = self.config
@@ -59,22 +76,35 @@ class EstimatorModel:
             dt = 1.0 / 36.0
         sigmas = self._sigmas()
         if not any(sigmas):  # the noise-free case costs nothing
-            self.error[:] = 0.0
+            self._error = [0.0] * 9
             return truth
-        self.error = gauss_markov_step(
-            self.error, np.array(sigmas), dt, c.correlation_time_s, self._rng.standard_normal(9)
-        )
-        d_pos, d_vel, d_att = self.error[0:3], self.error[3:6], self.error[6:9]
-        euler = truth.euler_rad + d_att
-        lat, lon = offset_lat_lon_deg(truth.lat_deg, truth.lon_deg, d_pos[0], d_pos[1])
+        phi, gain = _gauss_markov_coefficients(dt, c.correlation_time_s)
+        noise = self._rng.standard_normal(9).tolist()
+        self._error = err = [
+            phi * e + gain * s * w for e, s, w in zip(self._error, sigmas, noise, strict=True)
+        ]
+        dn, de, dd, dvn, dve, dvd, droll, dpitch, dyaw = err
+        pn, pe, pd = truth.pos_ned_m.tolist()
+        vn, ve, vd = truth.vel_ned_mps.tolist()
+        roll, pitch, yaw = truth.euler_rad.tolist()
+        roll, pitch, yaw = roll + droll, pitch + dpitch, yaw + dyaw
+        lat, lon = offset_lat_lon_deg(truth.lat_deg, truth.lon_deg, dn, de)
+        v = np.array(
+            (
+                pn + dn, pe + de, pd + dd,
+                vn + dvn, ve + dve, vd + dvd,
+                roll, pitch, yaw,
+                *quat_from_euler(roll, pitch, yaw),
+            )
+        )  # fmt: skip
         return replace_state(
             truth,
-            pos_ned_m=truth.pos_ned_m + d_pos,
-            vel_ned_mps=truth.vel_ned_mps + d_vel,
-            euler_rad=euler,
-            quat_wxyz=euler_to_quat(*euler),
-            agl_m=truth.agl_m - float(d_pos[2]),
+            pos_ned_m=v[0:3],
+            vel_ned_mps=v[3:6],
+            euler_rad=v[6:9],
+            quat_wxyz=v[9:13],
+            agl_m=truth.agl_m - dd,
             lat_deg=lat,
             lon_deg=lon,
-            alt_msl_m=truth.alt_msl_m - float(d_pos[2]),
+            alt_msl_m=truth.alt_msl_m - dd,
         )
