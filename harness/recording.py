@@ -74,23 +74,23 @@ class TruthRecorder(_BufferedFile):
         offboard_signal: bool,
         crashed: bool,
     ) -> None:
-        p, v, a = state.pos_ned_m, state.vel_ned_mps, state.accel_ned_mps2
-        e, w, m = state.euler_rad, state.rates_frd_radps, state.motor_cmd_norm
+        # One .tolist() per vector instead of a numpy scalar per element (this runs every tick)
+        p = state.pos_ned_m.tolist()
         values = (
             state.time_s,
-            p[0], p[1], p[2], -p[2],
-            v[0], v[1], v[2],
-            a[0], a[1], a[2],
-            e[0], e[1], e[2],
-            w[0], w[1], w[2],
+            *p, -p[2],
+            *state.vel_ned_mps.tolist(),
+            *state.accel_ned_mps2.tolist(),
+            *state.euler_rad.tolist(),
+            *state.rates_frd_radps.tolist(),
             command.thrust_norm, command.roll_rad, command.pitch_rad,
             command.yaw_rad, command.yaw_rate_radps,
-            m[0], m[1], m[2], m[3],
+            *state.motor_cmd_norm.tolist(),
             state.thrust_n, state.ground_effect_gain, state.agl_m,
         )  # fmt: skip
         event = "|".join(self._pending_events)
         self._pending_events.clear()
-        row = ",".join([repr(float(x)) for x in values])
+        row = ",".join(map(repr, map(float, values)))
         self._pending.append(
             f"{row},{int(state.on_ground)},{int(armed)},{mode},{int(offboard_signal)},"
             f"{int(crashed)},{event}\n"
@@ -112,7 +112,13 @@ class TlogWriter(_BufferedFile):
         self._pending: list[bytes] = []  # timestamp, packet, timestamp, packet, ...
         self._empty = b""
         self._pack = struct.Struct(">Q").pack
+        # a burst's packets share one timestamp: pack it once per distinct now_s
+        self._stamp_s: float | None = None
+        self._stamp = b""
 
     def write(self, now_s: float, packet: bytes) -> None:
-        self._pending.append(self._pack(round(now_s * 1e6)))
+        if now_s != self._stamp_s:
+            self._stamp_s = now_s
+            self._stamp = self._pack(round(now_s * 1e6))
+        self._pending.append(self._stamp)
         self._pending.append(packet)
