@@ -461,6 +461,12 @@ class VehicleServer:
         if self.tap is not None:
             for f in frames:
                 self.tap(f)
+        datagram = b"".join(frames)
+        if len(datagram) <= MAX_DATAGRAM:  # the usual burst: one datagram, no splitting
+            st["tx_bytes"] += len(datagram)
+            for link in self.links:
+                link.send(datagram)
+            return
         datagrams = []
         cur: list[bytes] = []
         size = 0
@@ -510,8 +516,9 @@ class VehicleServer:
             return
         self._last_state = state
         c = self.commander
-        for sev, text in c.pop_statustexts():
-            self._text(sev, text)
+        if c.statustexts:
+            for sev, text in c.pop_statustexts():
+                self._text(sev, text)
         if c.change_seq != self._seen_change_seq:
             self._seen_change_seq = c.change_seq
             self.scheduler.force(tm.HEARTBEAT)
