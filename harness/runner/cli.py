@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from typing import Any
 from harness.runner.launcher import LaunchError, ProgressHook, RunPaths, launch
 from harness.runner.plots import write_plots
 from harness.runner.recording import (
+    Evaluation,
     build_summary,
     evaluate,
     format_value,
@@ -104,9 +106,16 @@ def _err(message: str) -> None:
 
 
 def run_command(
-    args: argparse.Namespace, on_progress: ProgressHook | None = None, **launch_options: Any
+    args: argparse.Namespace,
+    on_progress: ProgressHook | None = None,
+    on_evaluation: Callable[[Evaluation], None] | None = None,
+    **launch_options: Any,
 ) -> int:
-    """Run the scenario named by ``args``; ``on_progress``/``launch_options`` are for tests."""
+    """Run the scenario named by ``args``; ``on_progress``/``launch_options`` are for tests.
+
+    ``on_evaluation`` gets the run's :class:`Evaluation` (with the logs it read), so that a
+    caller that needs the data too (``sitl sweep``) does not parse the CSVs a second time.
+    """
     try:
         scenario = load_scenario(args.scenario)
     except ScenarioError as exc:
@@ -151,6 +160,8 @@ def run_command(
         _err("interrupted")
         return 130
     evaluation = evaluate(scenario, paths)
+    if on_evaluation is not None:
+        on_evaluation(evaluation)
     plots: list[Path] = []
     if not getattr(args, "no_plots", False) and evaluation.data is not None:
         try:

@@ -193,22 +193,38 @@ class RunData:
 
 
 def read_csv_columns(path: Path) -> dict[str, np.ndarray]:
-    """Read a CSV with a header into ``{column: array}``; tolerates a truncated last line."""
+    """Read a CSV with a header into ``{column: array}``; tolerates a truncated last line.
+
+    A column is a float array when every entry is a number or empty (empty -> nan), else a
+    string array. Speed (a 680 s run's truth.csv has ~25k rows x 35 columns): the rows are
+    transposed by ``zip`` and a column converted by ``map(float, ...)`` in C; only a column
+    that does not convert that way (empty entries, text) takes the per-entry path.
+    """
     with open(path, newline="") as fh:
         reader = csv.reader(fh)
         try:
             header = [h.strip() for h in next(reader)]
         except StopIteration:
             return {}
-        rows = [r for r in reader if len(r) == len(header)]
+        width = len(header)
+        rows = [r for r in reader if len(r) == width]
+    raw_columns = zip(*rows, strict=True) if rows else ((),) * width
     columns: dict[str, np.ndarray] = {}
-    for j, name in enumerate(header):
-        raw = [r[j] for r in rows]
-        try:
-            columns[name] = np.array([float(v) if v != "" else math.nan for v in raw], dtype=float)
-        except ValueError:
-            columns[name] = np.array(raw, dtype=str)
+    for name, raw in zip(header, raw_columns, strict=True):
+        columns[name] = _column_array(raw)
     return columns
+
+
+def _column_array(raw: Sequence[str]) -> np.ndarray:
+    """One CSV column: floats (empty entries nan) if every entry converts, else strings."""
+    try:
+        return np.fromiter(map(float, raw), dtype=float, count=len(raw))
+    except ValueError:
+        pass
+    try:
+        return np.array([float(v) if v != "" else math.nan for v in raw], dtype=float)
+    except ValueError:
+        return np.array(raw, dtype=str)
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.runner.recording import Evaluation
 from harness.scenario.metrics import read_csv_columns
 from harness.scenario.schema import Scenario
 from harness.study.aggregate import RunResult, result_from_summary
@@ -25,15 +26,24 @@ def run_dir(out: Path, seed: int) -> Path:
     return Path(out) / f"seed-{seed:04d}"
 
 
+TRUTH_COLUMNS = ("time_s", "agl_m", "on_ground", "alt_m")
+
+
 def read_truth(
-    path: Path, columns: tuple[str, ...] = ("time_s", "agl_m", "on_ground", "alt_m")
+    path: Path, columns: tuple[str, ...] = TRUTH_COLUMNS
 ) -> dict[str, np.ndarray] | None:
     """Selected numeric columns of a run's CSV (truth.csv, controller.csv) as float arrays, read
     by the metrics' own reader; a missing or empty file is ``None``, a missing or non-numeric
     column is left out."""
     if not path.exists():
         return None
-    cols = read_csv_columns(path)
+    return select_numeric(read_csv_columns(path), columns)
+
+
+def select_numeric(
+    cols: dict[str, np.ndarray], columns: tuple[str, ...] = TRUTH_COLUMNS
+) -> dict[str, np.ndarray] | None:
+    """:func:`read_truth`'s selection from columns already read (``None`` if there are none)."""
     if not cols:
         return None
     return {c: cols[c] for c in columns if c in cols and cols[c].dtype.kind == "f"}
@@ -62,6 +72,7 @@ def run_seed(
         scenario=Path(scenario), out=d, seed=seed, no_plots=not plots, timeout=timeout_s,
         no_progress=True,
     )  # fmt: skip
+    evaluations: list[Evaluation] = []  # the run's own reading of truth.csv, reused below
     t0 = time.perf_counter()
     with (
         (d / "run.log").open("w") as log,
@@ -69,7 +80,7 @@ def run_seed(
         contextlib.redirect_stdout(log),
     ):
         try:
-            code = run_command(args)
+            code = run_command(args, on_evaluation=evaluations.append)
         except Exception as exc:  # a broken run must not take the sweep down
             print(f"sitl sweep: run failed: {exc!r}")
             code = -1
@@ -81,7 +92,8 @@ def run_seed(
             detail=f"no summary.json (exit {code}; see {d / 'run.log'})",
         ).to_json()  # fmt: skip
     summary = json.loads(summary_path.read_text())
-    truth = read_truth(d / "truth.csv")
+    data = evaluations[0].data if evaluations else None
+    truth = select_numeric(data.truth) if data is not None else read_truth(d / "truth.csv")
     res = result_from_summary(summary, seed, str(d), truth=truth, setpoint_m=setpoint_m)
     res.wall_time_s = wall
     return res.to_json()
