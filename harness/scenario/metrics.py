@@ -16,8 +16,9 @@ vehicle that never took off) returns ``nan``; a criterion over ``nan`` fails wit
 from __future__ import annotations
 
 import csv
+import io
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -192,31 +193,75 @@ class RunData:
         return self.numeric("agl_m") > 0.05
 
 
-def read_csv_columns(path: Path) -> dict[str, np.ndarray]:
+def read_csv_columns(path: Path) -> Mapping[str, np.ndarray]:
     """Read a CSV with a header into ``{column: array}``; tolerates a truncated last line.
 
     A column is a float array when every entry is a number or empty (empty -> nan), else a
-    string array. Speed (a 680 s run's truth.csv has ~25k rows x 35 columns): the rows are
-    transposed by ``zip`` and a column converted by ``map(float, ...)`` in C; only a column
-    that does not convert that way (empty entries, text) takes the per-entry path.
+    string array. The result is a read-only mapping (:class:`CsvColumns`) that converts a column
+    when it is first read: a 680 s run's truth.csv has ~25k rows x 35 columns, of which the
+    metrics and criteria read a handful.
     """
     with open(path, newline="") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            return {}
-        width = len(header)
-        rows = [r for r in reader if len(r) == width]
-    raw_columns = zip(*rows, strict=True) if rows else ((),) * width
-    columns: dict[str, np.ndarray] = {}
-    for name, raw in zip(header, raw_columns, strict=True):
-        columns[name] = _column_array(raw)
-    return columns
+        text = fh.read()
+    rows = _split_rows(text)
+    if not rows:
+        return {}
+    header = [h.strip() for h in rows[0]]
+    width = len(header)
+    return CsvColumns(header, [r for r in rows[1:] if len(r) == width])
 
 
-def _column_array(raw: Sequence[str]) -> np.ndarray:
-    """One CSV column: floats (empty entries nan) if every entry converts, else strings."""
+def _split_rows(text: str) -> list[list[str]]:
+    """The rows of a CSV text as :func:`csv.reader` gives them (blank lines are ``[]``).
+
+    Our own logs never quote a field: without a quote character a row is ``line.split(",")``,
+    several times faster than the csv module; anything with quotes goes through it.
+    """
+    lines = io.StringIO(text, newline="")
+    if '"' in text or "\0" in text:
+        return list(csv.reader(lines))
+    rows = []
+    for line in lines:
+        line = line.rstrip("\r\n")
+        rows.append(line.split(",") if line else [])
+    return rows
+
+
+class CsvColumns(Mapping[str, np.ndarray]):
+    """Read-only ``{column: array}`` of a CSV whose columns are converted on first access.
+
+    Conversion (:func:`_column_array`) is the same as converting every column up front; a
+    duplicate column name means the last such column, as in a dict built column by column.
+    """
+
+    def __init__(self, header: Sequence[str], rows: list[list[str]]) -> None:
+        self._index = {name: j for j, name in enumerate(header)}
+        self._rows = rows
+        self._arrays: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        arr = self._arrays.get(name)
+        if arr is None:
+            j = self._index[name]
+            arr = self._arrays[name] = _column_array([r[j] for r in self._rows])
+        return arr
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._index)
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def __repr__(self) -> str:
+        return f"CsvColumns({list(self._index)}, {len(self._rows)} rows)"
+
+
+def _column_array(raw: list[str]) -> np.ndarray:
+    """One CSV column: floats (empty entries nan) if every entry converts, else strings.
+
+    ``map(float, ...)`` converts in C; only a column with an empty or non-numeric entry takes
+    the per-entry path.
+    """
     try:
         return np.fromiter(map(float, raw), dtype=float, count=len(raw))
     except ValueError:
