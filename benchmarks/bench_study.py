@@ -3,6 +3,7 @@ to the 100-run study.
 
     python benchmarks/bench_study.py [--scenario scenarios/hover_bootstrap.toml] [--runs 2]
                                      [--workers 2] [--out /tmp/bench_study]
+                                     [--lockstep-spin auto|default|WALL_S]
 
 Prints wall time per run, the real-time factor, the sweep's wall time and the projection
 ``100 / workers x wall per run`` (which assumes the machine is otherwise idle).
@@ -25,9 +26,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed0", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("/tmp/bench_study"))
+    p.add_argument(
+        "--lockstep-spin",
+        default="auto",
+        metavar="auto|default|WALL_S",
+        help="the vehicles' --lockstep-spin: auto (what `sitl sweep` does), default (the "
+        "vehicle's 2 ms) or seconds",
+    )
     a = p.parse_args(argv)
     seeds = list(range(a.seed0, a.seed0 + a.runs))
-    results, wall = run_sweep(a.scenario, seeds, a.out, workers=a.workers, progress=False)
+    spin = {"auto": "auto", "default": None}.get(a.lockstep_spin)
+    if spin is None and a.lockstep_spin != "default":
+        spin = float(a.lockstep_spin)
+    results, wall = run_sweep(
+        a.scenario, seeds, a.out, workers=a.workers, progress=False, lockstep_spin_wall_s=spin
+    )
     per_run = [r["wall_time_s"] for r in results if r.get("wall_time_s")]
     sims = [r["sim_time_s"] for r in results if r.get("sim_time_s")]
     mean = sum(per_run) / len(per_run)
@@ -35,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         "scenario": str(a.scenario),
         "runs": len(results),
         "workers": a.workers,
+        "lockstep_spin": a.lockstep_spin,
         "sweep_wall_s": wall,
         "wall_per_run_s": per_run,
         "realtime_factor": (sum(sims) / sum(per_run)) if sims else None,

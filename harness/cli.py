@@ -96,6 +96,14 @@ def add_vehicle_parser(subparsers) -> None:
         metavar="WALL_S",
         help="lockstep: wall seconds to wait for a setpoint before advancing with the last one",
     )
+    p.add_argument(
+        "--lockstep-spin",
+        type=_non_negative_float,
+        default=0.002,
+        metavar="WALL_S",
+        help="lockstep: wall seconds to busy-poll for the setpoint before blocking (0 = block at "
+        "once; `sitl sweep` uses 0 when its runs keep every CPU busy)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of every random generator")
     p.add_argument(
         "--mavlink",
@@ -187,6 +195,7 @@ def vehicle_command(args: argparse.Namespace) -> int:
                 control_hz=args.control_hz,
                 physics_hz=args.physics_hz,
                 lockstep_timeout_wall_s=args.lockstep_timeout,
+                lockstep_spin_wall_s=args.lockstep_spin,
                 lockstep_start=LockstepStart(args.lockstep_start),
             ),
             sensors=SensorSuiteConfig.noise_free() if args.noise_free else SensorSuiteConfig(),

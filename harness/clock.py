@@ -41,6 +41,10 @@ class ClockConfig:
     physics_hz: float = 360.0
     lockstep_timeout_wall_s: float = 0.5
     lockstep_start: LockstepStart = LockstepStart.FREE_RUN
+    #: lockstep: wall seconds to busy-poll for the setpoint before blocking in select. Spinning
+    #: saves the wake-up latency when a CPU is idle; when every CPU has work (a sweep with as
+    #: many runs as CPUs), the spin takes CPU from the other runs: 0 blocks at once.
+    lockstep_spin_wall_s: float = 0.002
 
     def __post_init__(self) -> None:
         if self.control_hz <= 0 or self.physics_hz <= 0:
@@ -57,6 +61,8 @@ class ClockConfig:
             raise ValueError(f"speed must be >= 0 (0 = as fast as possible), got {self.speed}")
         if self.lockstep_timeout_wall_s <= 0:
             raise ValueError("lockstep_timeout_wall_s must be > 0")
+        if not self.lockstep_spin_wall_s >= 0:
+            raise ValueError(f"lockstep_spin_wall_s must be >= 0, got {self.lockstep_spin_wall_s}")
 
     @property
     def steps_per_tick(self) -> int:

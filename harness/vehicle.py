@@ -174,6 +174,7 @@ class SimulatedVehicle:
             signing_key=config.signing_key,
             tap=self._tap if self.tlog else None,
         )
+        self.server.spin_wall_s = config.clock.lockstep_spin_wall_s
         self._stop = threading.Event()
         self._progress = progress
         self._command: InnerLoopCommand = IDLE_COMMAND

@@ -158,9 +158,11 @@ def vehicle_argv(
     seed: int,
     python: str = sys.executable,
     prefix: list[str] | None = None,
+    lockstep_spin_wall_s: float | None = None,
 ) -> list[str]:
     """``sitl vehicle`` with the scenario's settings (``prefix`` replaces ``python -m harness.cli
-    vehicle``, for tests with a stand-in vehicle)."""
+    vehicle``, for tests with a stand-in vehicle; ``lockstep_spin_wall_s``: ``--lockstep-spin``,
+    ``None`` = the vehicle's default)."""
     v = scenario.vehicle
     cmd = [
         *(prefix or [python, "-m", "harness.cli", "vehicle"]),
@@ -179,6 +181,8 @@ def vehicle_argv(
         # hold tick 0 for the controller (deterministic from the start); free-running phases
         # (controller lost) as fast as possible
         cmd += ["--lockstep-start", "wait", "--speed", "0"]
+        if lockstep_spin_wall_s is not None:
+            cmd += ["--lockstep-spin", f"{lockstep_spin_wall_s:g}"]
     else:
         cmd += ["--speed", f"{v.speed:g}"]
     if v.noise_free:
@@ -277,8 +281,12 @@ def launch(
     stop_grace_s: float = 1.0,
     vehicle_prefix: list[str] | None = None,
     stall_wall_s: float = 10.0,
+    lockstep_spin_wall_s: float | None = None,
 ) -> LaunchResult:
-    """Run both processes to completion; never raises for process failures (see ``failures``)."""
+    """Run both processes to completion; never raises for process failures (see ``failures``).
+
+    ``lockstep_spin_wall_s``: the vehicle's ``--lockstep-spin`` (``None``: its default).
+    """
     paths.out_dir.mkdir(parents=True, exist_ok=True)
     if scenario.controller.schedule_flag:
         paths.setpoints_json.write_text(
@@ -290,7 +298,8 @@ def launch(
     port = free_udp_port()
     ctl = ProcessOutcome("controller", controller_argv(scenario, port, paths, python))
     veh = ProcessOutcome(
-        "vehicle", vehicle_argv(scenario, port, paths, seed, python, vehicle_prefix)
+        "vehicle",
+        vehicle_argv(scenario, port, paths, seed, python, vehicle_prefix, lockstep_spin_wall_s),
     )
     add_camera_stream(scenario, ctl.argv, veh.argv, avoid_port=port)
     result = LaunchResult(ctl, veh, port)

@@ -20,7 +20,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from harness.study.aggregate import RunResult, aggregate, format_report
 from harness.study.runner import read_truth, run_seed, setpoint_alt_m
@@ -110,6 +110,18 @@ def _dask_client(address: str):
     return Client(address)
 
 
+def lockstep_spin_for(parallel_runs: int, cpus: int | None = None) -> float | None:
+    """The vehicles' ``--lockstep-spin`` for ``parallel_runs`` local runs: 0 (block at once)
+    when the runs' processes (two each) outnumber the CPUs, else ``None`` (the default spin).
+
+    Busy-polling for the controller's answer only pays while a CPU would otherwise idle; in a
+    sweep that keeps every CPU busy it is CPU taken from the other runs (measured on 2 CPUs,
+    2 workers: ~2-5 s of vehicle CPU per hover_bootstrap run). Results do not change: lockstep.
+    """
+    cpus = cpus or os.cpu_count() or 1
+    return 0.0 if 2 * parallel_runs > cpus else None
+
+
 def run_sweep(
     scenario: Path,
     seeds: list[int],
@@ -120,9 +132,12 @@ def run_sweep(
     run_plots: bool = False,
     progress: bool = True,
     setpoint_m: float | None = None,
+    lockstep_spin_wall_s: float | Literal["auto"] | None = "auto",
 ) -> tuple[list[dict], float]:
     """Run every seed; returns (per-run results sorted by seed, wall time). ``setpoint_m``
-    (:func:`setpoint_alt_m`) is read from the scenario if not given."""
+    (:func:`setpoint_alt_m`) is read from the scenario if not given. ``lockstep_spin_wall_s``:
+    the vehicles' ``--lockstep-spin`` (``"auto"``: :func:`lockstep_spin_for` for local runs,
+    ``None``: the vehicle's default)."""
     t0 = time.perf_counter()
     if setpoint_m is None:
         from harness.scenario.schema import load_scenario
@@ -140,11 +155,16 @@ def run_sweep(
             bar.set_postfix_str(f"passed {ok}/{len(results)}")
             bar.update(1)
 
-    args = [
-        (str(scenario.resolve()), s, str(out.resolve()), timeout_s, run_plots, setpoint_m)
-        for s in seeds
-    ]
+    def run_args(spin_s: float | None) -> list[tuple]:
+        return [
+            (str(scenario.resolve()), s, str(out.resolve()), timeout_s, run_plots, setpoint_m,
+             spin_s)
+            for s in seeds
+        ]  # fmt: skip
+
+    auto = lockstep_spin_wall_s == "auto"
     if scheduler:
+        args = run_args(None if auto else lockstep_spin_wall_s)  # a cluster's CPUs: not ours
         client = _dask_client(scheduler)
         try:
             from dask.distributed import as_completed as dask_completed
@@ -155,8 +175,9 @@ def run_sweep(
         finally:
             client.close()
     else:
-        n = workers or os.cpu_count() or 1
-        with ProcessPoolExecutor(max_workers=min(n, len(seeds))) as ex:
+        n = min(workers or os.cpu_count() or 1, len(seeds))
+        args = run_args(lockstep_spin_for(n) if auto else lockstep_spin_wall_s)
+        with ProcessPoolExecutor(max_workers=n) as ex:
             futures = [ex.submit(run_seed, *a) for a in args]
             for fut in as_completed(futures):
                 done(fut.result())

@@ -61,9 +61,11 @@ def run_seed(
     timeout_s: float | None = None,
     plots: bool = False,
     setpoint_m: float | None = None,
+    lockstep_spin_wall_s: float | None = None,
 ) -> dict:
     """Run ``scenario`` with ``seed`` into ``out/seed-NNNN``; returns ``RunResult.to_json()``
-    (``setpoint_m``: :func:`setpoint_alt_m` of the scenario, for the failure classification)."""
+    (``setpoint_m``: :func:`setpoint_alt_m` of the scenario, for the failure classification;
+    ``lockstep_spin_wall_s``: the vehicle's ``--lockstep-spin``, ``None`` = its default)."""
     from harness.runner.cli import run_command
 
     d = run_dir(Path(out), seed)
@@ -80,7 +82,11 @@ def run_seed(
         contextlib.redirect_stdout(log),
     ):
         try:
-            code = run_command(args, on_evaluation=evaluations.append)
+            code = run_command(
+                args,
+                on_evaluation=evaluations.append,
+                lockstep_spin_wall_s=lockstep_spin_wall_s,
+            )
         except Exception as exc:  # a broken run must not take the sweep down
             print(f"sitl sweep: run failed: {exc!r}")
             code = -1
