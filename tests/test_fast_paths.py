@@ -1,0 +1,199 @@
+"""The vehicle's and the metrics' fast paths give exactly what the straightforward code gives.
+
+Each test runs a reference implementation (the code before the speed-up, kept here) beside the
+production one on the same inputs and compares bit for bit: same seed, same trajectory is a
+project rule, so "close" is not good enough.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.clock import ClockConfig
+from harness.dynamics.fdm import QuadrotorFdm
+from harness.dynamics.frames import euler_to_quat, offset_lat_lon_deg
+from harness.dynamics.state import InnerLoopCommand, replace_state
+from harness.recording import TruthRecorder
+from harness.runner.launcher import RunPaths, vehicle_argv
+from harness.scenario import load_scenario
+from harness.scenario.metrics import read_csv_columns
+from harness.sensors.estimator import EstimatorConfig, EstimatorModel
+from harness.sensors.imu import ImuConfig, ImuModel
+from harness.study.cli import lockstep_spin_for
+
+
+@pytest.fixture(scope="module")
+def states():
+    """A few real FDM states with the vehicle lifting off (non-trivial vectors)."""
+    fdm = QuadrotorFdm()
+    out = []
+    for k in range(40):
+        fdm.command(InnerLoopCommand(thrust_norm=0.8, roll_rad=0.05 * math.sin(k)))
+        fdm.step(10)
+        out.append(fdm.state())
+    return out
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _imu_reference(model: ImuModel, rng: np.random.Generator, state):
+    """ImuModel.sample before batching: four 3-element normal() calls."""
+    c = model.config
+    if c.gyro_bias_walk_std_radps > 0.0:
+        model.gyro_bias_radps += rng.normal(0.0, c.gyro_bias_walk_std_radps, 3)
+    if c.accel_bias_walk_std_mps2 > 0.0:
+        model.accel_bias_mps2 += rng.normal(0.0, c.accel_bias_walk_std_mps2, 3)
+    gyro = state.rates_frd_radps + model.gyro_bias_radps
+    accel = state.specific_force_frd_mps2 + model.accel_bias_mps2
+    if c.gyro_noise_std_radps > 0.0:
+        gyro = gyro + rng.normal(0.0, c.gyro_noise_std_radps, 3)
+    if c.accel_noise_std_mps2 > 0.0:
+        accel = accel + rng.normal(0.0, c.accel_noise_std_mps2, 3)
+    return gyro, accel
+
+
+@pytest.mark.parametrize(
+    "config", [ImuConfig(), ImuConfig(accel_bias_walk_std_mps2=0.0), ImuConfig(0.0, 0.0, 0.0, 0.0)]
+)
+def test_imu_batched_draws_are_the_separate_draws(states, config):
+    fast = ImuModel(dataclasses.replace(config), np.random.default_rng(7))
+    ref = ImuModel(dataclasses.replace(config), np.random.default_rng(7))
+    ref_rng = np.random.default_rng(7)
+    for st in states:
+        r = fast.sample(st)
+        gyro, accel = _imu_reference(ref, ref_rng, st)
+        assert _same(r.gyro_frd_radps, gyro) and _same(r.accel_frd_mps2, accel)
+    assert _same(fast.gyro_bias_radps, ref.gyro_bias_radps)
+    # the generators are in the same place afterwards
+    assert fast._rng.random() == ref_rng.random()
+
+
+def _estimate_reference(model, rng, error, last_t, truth):
+    """EstimatorModel.sample before the plain-float rewrite (numpy on 9-element arrays)."""
+    c = model.config
+    dt = 0.0 if last_t is None else truth.time_s - last_t
+    if dt <= 0.0:
+        dt = 1.0 / 36.0
+    sigma, tc = np.array(model._sigmas()), c.correlation_time_s
+    phi = math.exp(-dt / tc) if tc > 0 else 0.0  # gauss_markov_step as it was
+    error = phi * error + math.sqrt(1.0 - phi * phi) * sigma * rng.standard_normal(9)
+    d_pos, d_vel, d_att = error[0:3], error[3:6], error[6:9]
+    euler = truth.euler_rad + d_att
+    lat, lon = offset_lat_lon_deg(truth.lat_deg, truth.lon_deg, d_pos[0], d_pos[1])
+    est = replace_state(
+        truth,
+        pos_ned_m=truth.pos_ned_m + d_pos,
+        vel_ned_mps=truth.vel_ned_mps + d_vel,
+        euler_rad=euler,
+        quat_wxyz=euler_to_quat(*euler),
+        agl_m=truth.agl_m - float(d_pos[2]),
+        lat_deg=lat,
+        lon_deg=lon,
+        alt_msl_m=truth.alt_msl_m - float(d_pos[2]),
+    )
+    return est, error
+
+
+def test_estimator_plain_floats_match_numpy(states):
+    model = EstimatorModel(EstimatorConfig(), np.random.default_rng(3))
+    rng = np.random.default_rng(3)
+    error, last_t = np.zeros(9), None
+    for st in states:
+        est = model.sample(st)
+        ref, error = _estimate_reference(model, rng, error, last_t, st)
+        last_t = st.time_s
+        for name in ("pos_ned_m", "vel_ned_mps", "euler_rad", "quat_wxyz"):
+            assert _same(getattr(est, name), getattr(ref, name)), name
+        for name in ("agl_m", "lat_deg", "lon_deg", "alt_msl_m"):
+            assert float(getattr(est, name)) == float(getattr(ref, name)), name
+    assert _same(model.error, error)
+
+
+def test_truth_row_is_repr_of_each_value(tmp_path, states):
+    rec = TruthRecorder(tmp_path / "truth.csv")
+    cmd = InnerLoopCommand(thrust_norm=np.float64(0.61), roll_rad=-0.0, yaw_rate_radps=1)
+    for st in states[:3]:
+        rec.record(st, cmd, armed=True, mode="OFFBOARD", offboard_signal=True, crashed=False)
+    rec.close()
+    rows = (tmp_path / "truth.csv").read_text().splitlines()[1:]
+    for st, row in zip(states[:3], rows, strict=True):
+        p, v, a = st.pos_ned_m, st.vel_ned_mps, st.accel_ned_mps2
+        e, w, m = st.euler_rad, st.rates_frd_radps, st.motor_cmd_norm
+        values = (
+            st.time_s, p[0], p[1], p[2], -p[2], v[0], v[1], v[2], a[0], a[1], a[2],
+            e[0], e[1], e[2], w[0], w[1], w[2], cmd.thrust_norm, cmd.roll_rad, cmd.pitch_rad,
+            cmd.yaw_rad, cmd.yaw_rate_radps, m[0], m[1], m[2], m[3],
+            st.thrust_n, st.ground_effect_gain, st.agl_m,
+        )  # fmt: skip
+        expected = ",".join([repr(float(x)) for x in values])
+        assert row.startswith(expected + f",{int(st.on_ground)},1,OFFBOARD,1,0,")
+
+
+def _read_csv_reference(path: Path) -> dict[str, np.ndarray]:
+    """read_csv_columns before the fast path: the csv module, all columns up front."""
+    with open(path, newline="") as fh:
+        reader = csv.reader(fh)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            return {}
+        rows = [r for r in reader if len(r) == len(header)]
+    columns: dict[str, np.ndarray] = {}
+    for j, name in enumerate(header):
+        raw = [r[j] for r in rows]
+        try:
+            columns[name] = np.array([float(v) if v != "" else math.nan for v in raw], dtype=float)
+        except ValueError:
+            columns[name] = np.array(raw, dtype=str)
+    return columns
+
+
+CSV_CASES = {
+    "plain": "t,x,mode\n0.0,1.5,A\n0.1,-2e-07,B\n",
+    "empty_entries": "a,b,c\n1,,x\n2,3.5,y\n4,5",
+    "header_only": "a, b\n",
+    "empty_file": "",
+    "crlf_blank_lines": "a,b\r\nnan,inf\r\n-0.0,1e-300\r\n\r\n7,8\n",
+    "quoted": 'a,b\n"1,5",2\n3,4\n',
+    "leading_blank_line": "\nx,y\n1,2\n",
+    "duplicate_names": "a,a,b\n1,2,3\n4,5,6\n",
+    "single_column_blanks": "a\n1\n\n2\n \n",
+    "bare_cr": "a,b\r1,2\r3,4",
+}
+
+
+@pytest.mark.parametrize("text", CSV_CASES.values(), ids=CSV_CASES.keys())
+def test_read_csv_columns_matches_csv_module(tmp_path, text):
+    path = tmp_path / "log.csv"
+    path.write_text(text, newline="")
+    fast, ref = read_csv_columns(path), _read_csv_reference(path)
+    assert list(fast) == list(ref) and len(fast) == len(ref)
+    for name in ref:
+        assert _same(fast[name], ref[name]), name
+    assert ("missing" in fast) is False
+
+
+def test_lockstep_spin_only_while_cpus_are_spare():
+    assert lockstep_spin_for(2, cpus=2) == 0.0  # 4 processes on 2 CPUs: block
+    assert lockstep_spin_for(1, cpus=2) is None  # one run: the vehicle's default spin
+    assert lockstep_spin_for(2, cpus=8) is None
+    with pytest.raises(ValueError):
+        ClockConfig(lockstep_spin_wall_s=-1.0)
+
+
+def test_vehicle_argv_passes_the_spin(tmp_path):
+    root = Path(__file__).resolve().parents[1]
+    s = load_scenario(root / "scenarios" / "pid_hover.toml")
+    paths = RunPaths(tmp_path)
+    assert "--lockstep-spin" not in vehicle_argv(s, 1, paths, seed=0)
+    veh = vehicle_argv(s, 1, paths, seed=0, lockstep_spin_wall_s=0.0)
+    assert veh[veh.index("--lockstep-spin") + 1] == "0"
