@@ -120,7 +120,16 @@ class ManualSetpoint:
 
 
 def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+    """Every value is finite (``map`` in C, no generator: this runs twice per control tick)."""
+    return all(map(math.isfinite, values))
+
+
+#: (type_mask bit, limit) of the body rates roll, pitch, yaw in SET_ATTITUDE_TARGET
+_RATE_AXES = (
+    (TM_ROLL_RATE_IGNORE, MAX_ROLLPITCH_RATE_RADPS),
+    (TM_PITCH_RATE_IGNORE, MAX_ROLLPITCH_RATE_RADPS),
+    (TM_YAW_RATE_IGNORE, MAX_YAW_RATE_RADPS),
+)
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:
@@ -418,13 +427,7 @@ class Commander:
                 return False
             w, x, y, z = w / n, x / n, y / n, z / n
         rates = [0.0, 0.0, 0.0]
-        for i, (val, bit, lim) in enumerate(
-            (
-                (rr, TM_ROLL_RATE_IGNORE, MAX_ROLLPITCH_RATE_RADPS),
-                (pr, TM_PITCH_RATE_IGNORE, MAX_ROLLPITCH_RATE_RADPS),
-                (yr, TM_YAW_RATE_IGNORE, MAX_YAW_RATE_RADPS),
-            )
-        ):
+        for i, val, (bit, lim) in zip(range(3), (rr, pr, yr), _RATE_AXES, strict=True):
             if tm & bit:
                 continue
             if not math.isfinite(val):
