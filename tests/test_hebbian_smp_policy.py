@@ -22,7 +22,8 @@ def _estimate(p: float, v: float, a: float) -> SimpleNamespace:
 #: hover_config's point-mass tuning (the JSBSim defaults of SmpConfig are for ~45 m/s^2 per unit)
 POINT_MASS_CFG = SmpConfig(
     alt_sp_m=1.0, delay_steps=None, learning_s=300.0, seed=3, thrust_offset=0.5,
-    bump_base_delta=0.1, eta=2e-4, sigma=None, input_scales=None,
+    bump_base_delta=0.1, eta=2e-4, sigma=None, input_scales=None, tau=0.05,
+    exploration_ramp_s=0.0, eligibility_window=1,
 )  # fmt: skip
 
 

@@ -47,9 +47,15 @@ def eligibility_lags(delay_steps: int, window: int) -> tuple[int, ...] | None:
     return None if len(lags) <= 1 else lags
 
 
-def _eta(eta: float | None, n_units: int) -> float:
-    """eta_0 as given, else the quadrotor default 4e-4 x 100 / N (docs/learning.md)."""
-    return 4e-4 * 100.0 / n_units if eta is None else eta
+HOVER_ETA_AT_100 = 2e-4
+"""The hover readout's eta_0 at N = 100 (scaled by 100 / N; docs/learning.md)."""
+LATERAL_ETA_AT_100 = 4e-4
+"""The lateral readouts' eta_0 at N = 100 (scaled by 100 / N)."""
+
+
+def _eta(eta: float | None, n_units: int, at_100: float = HOVER_ETA_AT_100) -> float:
+    """eta_0 as given, else ``at_100`` x 100 / N: the readout's summed drive grows with N."""
+    return at_100 * 100.0 / n_units if eta is None else eta
 
 
 @dataclass(frozen=True)
@@ -78,7 +84,7 @@ class SmpConfig:
     """``None``: keep testing until the flight ends."""
     annealed: bool = True
     eta: float | None = None
-    """eta_0; ``None``: 4e-4 x 100 / N (tuned on the JSBSim quadrotor, docs/learning.md)."""
+    """eta_0; ``None``: 2e-4 x 100 / N (tuned on the JSBSim quadrotor, docs/learning.md)."""
     sigma: float | None = 0.03
     """Exploration sigma on thrust (the exploration-amplitude prior). 0.03: the quadrotor's
     thrust gain is ~45 m/s^2 per unit of command, so this is ~1.3 m/s^2 of exploration;
@@ -87,17 +93,20 @@ class SmpConfig:
     """Divisors of (p [m], v [m/s], a [m/s^2]). 3 m for p keeps the units unsaturated up to
     ~6 m, so states above and below the setpoint stay distinguishable; ``None``:
     :func:`hover_config`'s point-mass default (0.3, 1, 5)."""
-    tau: float = 0.05
-    """Reservoir leak rate (a prior of the method): 0.05 = 0.55 s at 36 Hz; fewer crashes on
-    the first climb than 0.1, and 0.3 crashes most seeds (docs/learning.md)."""
+    tau: float = 0.02
+    """Hover reservoir leak rate (a prior of the method): 0.02 = 1.4 s at 36 Hz. Crashes on the
+    first climb fall with tau: 30 seeds in process, 10 fail at 0.08, 4 at 0.05, 1-2 at 0.02
+    (docs/learning.md)."""
     anneal_steps: float | None = None
     """Annealing time constant [steps]; ``None``: :func:`hover_config`'s default."""
-    exploration_ramp_s: float = 0.0
+    exploration_ramp_s: float = 150.0
     """Ramp the exploration sigma down to 0 over the last this many seconds of learning
-    (:attr:`ScheduleConfig.exploration_ramp_s`); 0: stop it abruptly at the test."""
-    eligibility_window: int = 1
+    (:attr:`ScheduleConfig.exploration_ramp_s`) while learning goes on, so the readout ends
+    tuned to the noise-free loop it is tested in; 0: stop exploring abruptly at the test."""
+    eligibility_window: int = 2
     """Lags the EH update credits: T - window + 1 .. T (at least 1), averaged (an eligibility
-    window, the authors' code option). 1: the paper's single lag T."""
+    window, the authors' code option); 2 credits lags 1 and 2 when the bump finds T = 2. 1: the
+    paper's single lag T."""
     halts: tuple[tuple[float, float], ...] = ()
     """(t_s, duration_s) windows in which the controller is "halted": the primitive does not
     step and the last command is held (the paper's test perturbation), then it resumes."""
@@ -117,6 +126,8 @@ class SmpConfig:
     """Exploration sigma on roll/pitch [rad] (~0.2 m/s^2 of lateral acceleration)."""
     lateral_eta: float | None = None
     """``None``: 4e-4 x 100 / N."""
+    lateral_tau: float = 0.05
+    """Leak rate of the lateral primitive's reservoir (``scenarios/lateral_bootstrap.toml``)."""
     tilt_max_rad: float = 0.2
 
 
@@ -228,9 +239,11 @@ class SmpPolicy:
     def _make_lateral(self) -> None:
         c = self.cfg
         cfg = PrimitiveConfig(
-            reservoir=ReservoirConfig(n_units=c.n_units, n_inputs=6, n_outputs=2, tau=c.tau),
+            reservoir=ReservoirConfig(
+                n_units=c.n_units, n_inputs=6, n_outputs=2, tau=c.lateral_tau
+            ),
             hebbian=HebbianConfig(
-                eta=_eta(c.lateral_eta, c.n_units),
+                eta=_eta(c.lateral_eta, c.n_units, LATERAL_ETA_AT_100),
                 exploration_sigma=c.lateral_sigma,
                 delay_steps=2 if c.delay_steps is None else c.delay_steps,
                 anneal_steps=(c.anneal_steps or 4000.0) if c.annealed else None,
@@ -428,7 +441,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="no eta annealing (the paper's constant learning rate)",
     )
     g.add_argument(
-        "--eta", type=float, default=None, help="EH learning rate eta_0 (default 4e-4 x 100/N)"
+        "--eta", type=float, default=None, help="EH learning rate eta_0 (default 2e-4 x 100/N)"
     )
     g.add_argument("--sigma", type=float, default=d.sigma, help="exploration noise sigma on thrust")
     g.add_argument(
@@ -445,7 +458,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--lateral-sigma", type=float, default=d.lateral_sigma, metavar="RAD")
     g.add_argument("--lateral-eta", type=float, default=None)
-    g.add_argument("--tau", type=float, default=d.tau, help="reservoir leak rate tau (prior)")
+    g.add_argument("--tau", type=float, default=d.tau, help="hover reservoir leak rate tau (prior)")
     g.add_argument(
         "--anneal-steps",
         type=float,
