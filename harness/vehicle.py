@@ -41,6 +41,10 @@ PX4_SITL_LINKS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 #: ArduCopter SITL's first serial port: a TCP server on 5760 (MAVProxy/`fly` connect as clients).
 ARDUPILOT_SITL_LINKS = ("tcpin://0.0.0.0:5760",)
 
+FREE_RUN_PATIENCE_WALL_S = 1.0
+"""Lockstep as fast as possible, disengaged: for this long after the last answer each tick waits
+up to 1 ms for the controller to come back; after it, each tick only polls."""
+
 # SIM_* parameters that are sensor settings (same SI units on both sides).
 SIM_PARAM_TO_SENSOR = {
     "SIM_BARO_RND": "baro.noise_std_m",
@@ -179,6 +183,7 @@ class SimulatedVehicle:
         self._progress = progress
         self._command: InnerLoopCommand = IDLE_COMMAND
         self.lockstep_timeouts = 0
+        self._last_answer_wall_s = time.monotonic()
         self._last_flags: tuple = (False, self.commander.mode.name, False, False, False)
         self._last_io: tuple = ()
         self.plugins = tuple(config.plugins)
@@ -318,6 +323,7 @@ class SimulatedVehicle:
         """
         if engaged:
             if self.server.wait_for_setpoint(now_s, timeout_s):
+                self._last_answer_wall_s = time.monotonic()
                 return True
             self.lockstep_timeouts += 1
             self.clock.restart_pacing()
@@ -337,8 +343,19 @@ class SimulatedVehicle:
                     self.server.publish(now_s, estimate, readings, self.crash.crashed, resend=True)
             return False
         speed = self.config.clock.speed
-        free_run_wait_s = self.config.clock.tick_s / speed if speed > 0 else 0.001
-        return self.server.wait_for_setpoint(now_s, free_run_wait_s)
+        if speed > 0:
+            free_run_wait_s = self.config.clock.tick_s / speed
+        elif time.monotonic() - self._last_answer_wall_s < FREE_RUN_PATIENCE_WALL_S:
+            free_run_wait_s = 0.001
+        else:
+            # As fast as possible and the controller has been silent for a while (it exited
+            # after a crash, say): poll once per tick instead of waiting 1 ms, which cost a
+            # crashed 680 s run ~20 s of idle wall time. Any answer still re-engages at once.
+            free_run_wait_s = 0.0
+        if self.server.wait_for_setpoint(now_s, free_run_wait_s):
+            self._last_answer_wall_s = time.monotonic()
+            return True
+        return False
 
     def _flags(self, crashed: bool) -> tuple[bool, str, bool, bool, bool]:
         """Autopilot flags recorded with a tick: armed, mode, failsafe, offboard signal, crash."""
