@@ -59,6 +59,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sigma0", type=float, default=0.3, help="x RMS of the initial weights")
     p.add_argument("--episode-s", type=float, default=30.0)
     p.add_argument("--halt-at", type=float, default=20.0)
+    p.add_argument(
+        "--halts",
+        default=None,
+        metavar="T:D,...",
+        help="episode halts (t_s:duration_s, comma separated); default: one 2 s halt at --halt-at",
+    )
     p.add_argument("--cost-from", type=float, default=12.0)
     p.add_argument("--eval-seeds", default="100-103")
     p.add_argument("--seed", type=int, default=0)
@@ -73,7 +79,11 @@ def main(argv: list[str] | None = None) -> int:
         opt = PiBB(theta0, PiBBConfig(population=a.population, sigma0=a.sigma0 * scale), rng)
     else:
         opt = DiagonalCma(theta0, CmaConfig(sigma0=a.sigma0 * scale, population=a.population), rng)
-    halts = ((a.halt_at, 2.0),)
+    halts = (
+        tuple(tuple(float(x) for x in h.split(":")) for h in a.halts.split(","))
+        if a.halts
+        else ((a.halt_at, 2.0),)
+    )
     trace = []
     for u in range(a.updates):
         ep_seed = 1000 + u
