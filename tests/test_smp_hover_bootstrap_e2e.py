@@ -20,7 +20,8 @@ def _short_scenario(tmp_path: Path) -> Path:
     text = (ROOT / "scenarios" / "hover_bootstrap.toml").read_text()
     text = text.replace("duration_s = 680.0", "duration_s = 205.0")
     # the bump path is part of what this test covers, whatever T the scenario fixes
-    text = re.sub(r"--delay \S+\"", '--delay auto --learn-s 150"', text)
+    # the exploration ramp scaled down with the learning phase (150 of 547 s by default)
+    text = re.sub(r"--delay \S+\"", '--delay auto --learn-s 150 --explore-ramp-s 50"', text)
     # test starts at 0.2 + 5 + 8.3 + 150 = 163.5 s; one 2 s halt at 180 s
     text = re.sub(r"\[\[events\]\].*?(?=\[\[criteria\]\])", "", text, flags=re.S)
     text = text.replace(
