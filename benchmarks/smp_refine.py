@@ -7,7 +7,8 @@ halted for 2 s at ``--halt-at`` (the vehicle holds the last command); cost = alt
 (common random numbers). Before/after: the paper-style test (3 halts of 3 s) on held-out seeds.
 
     python benchmarks/smp_refine.py RUN_DIR/primitive.npz [--method pibb|cma] [--updates 8]
-        [--population 8] [--episode-s 30] [--eval-seeds 100-103] [--out refined.npz]
+        [--population 8] [--episode-s 30] [--halts T:D,...] [--seeds-per-candidate M]
+        [--workers W] [--eval-seeds 100-103] [--out refined.npz]
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import json
 import math
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +46,10 @@ def episode_cost(
     return float(np.sqrt(np.mean((agl[m] - cfg.alt_sp_m) ** 2)))
 
 
+def _episode_job(args: tuple) -> float:
+    return episode_cost(*args)
+
+
 def test_rmse(primitive: Path, theta: np.ndarray, seeds: list[int]) -> list[float]:
     """The hover_bootstrap test (120 s, halts of 3 s at +30, +60, +90 s) from the ground."""
     halts = ((8.3 + 30, 3.0), (8.3 + 60, 3.0), (8.3 + 90, 3.0))
@@ -66,6 +72,14 @@ def main(argv: list[str] | None = None) -> int:
         help="episode halts (t_s:duration_s, comma separated); default: one 2 s halt at --halt-at",
     )
     p.add_argument("--cost-from", type=float, default=12.0)
+    p.add_argument(
+        "--seeds-per-candidate",
+        type=int,
+        default=1,
+        metavar="M",
+        help="cost = mean over M episode seeds (the same M for every candidate of an update)",
+    )
+    p.add_argument("--workers", type=int, default=1, help="episodes flown in parallel")
     p.add_argument("--eval-seeds", default="100-103")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=None)
@@ -85,13 +99,23 @@ def main(argv: list[str] | None = None) -> int:
         else ((a.halt_at, 2.0),)
     )
     trace = []
+    m = max(1, a.seeds_per_candidate)
+    pool = ProcessPoolExecutor(a.workers) if a.workers > 1 else None
+    mapper = pool.map if pool is not None else map
+
+    def mean_costs(thetas: list[np.ndarray], seeds: list[int]) -> list[float]:
+        jobs = [(a.primitive, th, sd, a.episode_s, halts, a.cost_from)
+                for th in thetas for sd in seeds]  # fmt: skip
+        flat = list(mapper(_episode_job, jobs))
+        return [float(np.mean(flat[i * len(seeds) : (i + 1) * len(seeds)]))
+                for i in range(len(thetas))]  # fmt: skip
+
     for u in range(a.updates):
-        ep_seed = 1000 + u
+        ep_seeds = [1000 + u * m + j for j in range(m)]
         cands = opt.ask()
-        costs = [episode_cost(a.primitive, th, ep_seed, a.episode_s, halts, a.cost_from)
-                 for th in cands]  # fmt: skip
+        costs = mean_costs(cands, ep_seeds)
         opt.tell(costs)
-        mean_cost = episode_cost(a.primitive, opt.mean, ep_seed, a.episode_s, halts, a.cost_from)
+        mean_cost = mean_costs([opt.mean], ep_seeds)[0]
         trace.append({"update": u, "min": min(costs), "median": float(np.median(costs)),
                       "mean_theta": mean_cost})  # fmt: skip
         print(json.dumps(trace[-1]), file=sys.stderr)
@@ -99,9 +123,12 @@ def main(argv: list[str] | None = None) -> int:
     seeds = list(range(int(a0), int(b0) + 1))
     before = test_rmse(a.primitive, theta0, seeds)
     after = test_rmse(a.primitive, opt.mean, seeds)
+    if pool is not None:
+        pool.shutdown()
     report = {
         "method": a.method, "updates": a.updates, "population": a.population,
-        "episodes": a.updates * (a.population + 1), "trace": trace,
+        "seeds_per_candidate": m,
+        "episodes": a.updates * (a.population + 1) * m, "trace": trace,
         "test_rmse_before": before, "test_rmse_after": after,
         "median_before": float(np.median(before)), "median_after": float(np.median(after)),
         "ratio": float(np.median(after) / np.median(before)) if np.median(before) else math.nan,
