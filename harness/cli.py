@@ -234,7 +234,8 @@ def vehicle_command(args: argparse.Namespace) -> int:
     print(
         f"sitl vehicle: stopped at t={result.sim_time_s:.2f} s sim after "
         f"{result.wall_time_s:.2f} s wall ({result.realtime_factor:.1f}x real time), "
-        f"crashed={result.crashed}",
+        f"crashed={result.crashed}; lockstep timeouts {result.lockstep_timeouts}, "
+        f"free-run waits {result.free_run_waits}",
         file=sys.stderr,
     )
     return EXIT_OK

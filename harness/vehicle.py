@@ -135,6 +135,9 @@ class RunResult:
     crash_reason: str
     lockstep_timeouts: int
     stats: dict
+    free_run_waits: int = 0
+    """Disengaged lockstep ticks (``--speed 0``) that waited up to 1 ms for a silent controller
+    (at most :data:`FREE_RUN_PATIENCE_WALL_S` worth after its last answer)."""
 
     @property
     def realtime_factor(self) -> float:
@@ -183,6 +186,7 @@ class SimulatedVehicle:
         self._progress = progress
         self._command: InnerLoopCommand = IDLE_COMMAND
         self.lockstep_timeouts = 0
+        self.free_run_waits = 0
         self._last_answer_wall_s = time.monotonic()
         self._last_flags: tuple = (False, self.commander.mode.name, False, False, False)
         self._last_io: tuple = ()
@@ -309,6 +313,7 @@ class SimulatedVehicle:
             crash_reason=self.crash.reason,
             lockstep_timeouts=self.lockstep_timeouts,
             stats=dict(self.server.stats),
+            free_run_waits=self.free_run_waits,
         )
 
     def _lockstep_wait(
@@ -347,6 +352,7 @@ class SimulatedVehicle:
             free_run_wait_s = self.config.clock.tick_s / speed
         elif time.monotonic() - self._last_answer_wall_s < FREE_RUN_PATIENCE_WALL_S:
             free_run_wait_s = 0.001
+            self.free_run_waits += 1
         else:
             # As fast as possible and the controller has been silent for a while (it exited
             # after a crash, say): poll once per tick instead of waiting 1 ms, which cost a

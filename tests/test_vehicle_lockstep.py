@@ -69,3 +69,40 @@ def test_vehicle_never_stalls_without_controller(tmp_path, clock):
         peer.close()
     assert proc.returncode == 0
     assert len(truth.read_text().splitlines()) == 3 * 36 + 2
+
+
+def test_silent_controller_costs_at_most_a_second_of_free_run_waits(tmp_path):
+    """The controller answers 2 s of sim, then goes away (as `fly` does after a crash). The
+    vehicle times out once, waits up to 1 ms per tick for FREE_RUN_PATIENCE_WALL_S, then only
+    polls: the remaining ~4200 ticks must not each wait for it. All truth rows are still written."""
+    import re
+
+    from harness.vehicle import FREE_RUN_PATIENCE_WALL_S
+
+    peer = Peer()
+    truth = tmp_path / "t.csv"
+    duration_s = 120.0
+    proc = start_vehicle(peer.port, "--clock", "lockstep", "--lockstep-start", "wait",
+                         "--speed", "0", "--noise-free", "--duration", str(duration_s),
+                         "--truth-csv", str(truth))  # fmt: skip
+    samples = 0
+    try:
+        for msg in peer.messages(timeout_s=15.0):
+            if msg.get_type() != "LOCAL_POSITION_NED":
+                continue
+            samples += 1
+            peer.answer_climb(msg, samples, target_alt_m=1.0)
+            if msg.time_boot_ms >= 2000:
+                break
+    finally:
+        peer.close()
+        proc.wait(timeout=120)
+    err = proc.stderr.read().decode()
+    assert proc.returncode == 0, err
+    assert len(truth.read_text().splitlines()) == round(duration_s * 36) + 2
+    m = re.search(r"lockstep timeouts (\d+), free-run waits (\d+)", err)
+    assert m, err
+    timeouts, waits = int(m.group(1)), int(m.group(2))
+    assert timeouts == 1
+    # each wait lasts up to 1 ms, so the patience allows at most ~1000 of them
+    assert 0 < waits <= FREE_RUN_PATIENCE_WALL_S / 0.001 + 50, waits
