@@ -186,3 +186,42 @@ def test_light_messages_carry_the_same_fields():
         assert got.get_srcComponent() == want.get_srcComponent()
         fields = {k: getattr(want, k) for k in want.get_fieldnames()}
         assert {k: getattr(got, k) for k in fields} == fields
+
+
+def test_setpoint_framer_udpin_sendto_matches_mavudp_write():
+    """The udpin fast path (one client: a plain ``sendto``) puts the same datagrams on the wire
+    as pymavlink's ``mavudp.write``; with no client or several it is ``mavudp.write`` itself."""
+    import socket
+    import time
+
+    from controllers.link.connection import SetpointFramer, open_connection
+    from harness.runner.launcher import free_udp_port
+
+    port = free_udp_port()
+    conn = open_connection(f"udpin://127.0.0.1:{port}")
+    peers = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
+    try:
+        for p in peers:
+            p.bind(("127.0.0.1", 0))
+            p.settimeout(2.0)
+        fast = SetpointFramer(conn)
+        ref = SetpointFramer(conn)
+        ref._udp_server = False  # the pymavlink path: conn.write
+        args = (4321, 1, 1, 7, (0.99, 0.01, -0.02, 0.1), 0.0, 0.0, 0.0, 0.63)
+        fast.send(*args)  # no client yet: mavudp.write sends nothing, neither do we
+        assert conn.mav.seq == 1
+        for n_clients in (1, 2):
+            peers[n_clients - 1].sendto(b"hello", ("127.0.0.1", port))
+            deadline = time.monotonic() + 2.0
+            while len(conn.clients) < n_clients and time.monotonic() < deadline:
+                conn.recv()
+            got = {}
+            for name, framer in (("ref", ref), ("fast", fast)):
+                conn.mav.seq = 42
+                framer.send(*args)
+                got[name] = [p.recv(512) for p in peers[:n_clients]]
+            assert got["fast"] == got["ref"]
+    finally:
+        conn.close()
+        for p in peers:
+            p.close()

@@ -93,6 +93,10 @@ class SetpointFramer:
         self._tail = bytes([cls.crc_extra])
         self._id_bytes = bytes((cls.id & 0xFF, (cls.id >> 8) & 0xFF, cls.id >> 16))
         self._v2 = mavlink.WIRE_PROTOCOL_VERSION == "2.0"
+        # udpin (``fly``'s lockstep link): pymavlink's mavudp.write reads the clock and builds a
+        # set per datagram to expire idle clients; with one client it always sends to it, so
+        # :meth:`_write` does that sendto directly (same bytes, same address)
+        self._udp_server = isinstance(conn, mavutil.mavudp) and bool(conn.udp_server)
 
     def send(
         self,
@@ -139,7 +143,24 @@ class SetpointFramer:
         )
         crc = crc16(body[1:] + self._tail)
         buf = body + bytes((crc & 0xFF, crc >> 8))
-        conn.write(buf)
+        self._write(conn, buf)
         mav.seq = (mav.seq + 1) % 256
         mav.total_packets_sent += 1
         mav.total_bytes_sent += len(buf)
+
+    def _write(self, conn, buf: bytes) -> None:
+        """``conn.write(buf)``; for a udpin link with exactly one client, its ``sendto`` alone.
+
+        mavudp.write with one client sends to it whatever its idle time, and swallows socket
+        errors; anything else (several clients, none, other link types) goes through pymavlink.
+        """
+        if self._udp_server:
+            clients = conn.clients
+            if len(clients) == 1:
+                for address in clients:
+                    try:  # noqa: SIM105 - contextlib.suppress costs more than the rest
+                        conn.port.sendto(buf, address)
+                    except OSError:  # mavudp.write: ``except socket.error: pass``
+                        pass
+                return
+        conn.write(buf)
