@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ from harness.scenario import load_scenario
 from harness.scenario.metrics import read_csv_columns
 from harness.sensors.estimator import EstimatorConfig, EstimatorModel
 from harness.sensors.imu import ImuConfig, ImuModel
-from harness.study.cli import lockstep_spin_for
+from harness.study.cli import _pin_worker, lockstep_spin_for, pin_cpus_for
 
 
 @pytest.fixture(scope="module")
@@ -188,6 +189,41 @@ def test_lockstep_spin_only_while_cpus_are_spare():
     assert lockstep_spin_for(2, cpus=8) is None
     with pytest.raises(ValueError):
         ClockConfig(lockstep_spin_wall_s=-1.0)
+
+
+def test_sweep_pins_workers_only_when_runs_fit_the_cpus():
+    if not hasattr(os, "sched_setaffinity"):
+        pytest.skip("no CPU affinity on this platform")
+    assert pin_cpus_for(2, cpus=[0, 1]) == [0, 1]  # 4 processes, 2 runs, 2 CPUs: one CPU a run
+    assert pin_cpus_for(1, cpus=[0, 1]) is None  # the vehicle spins: it needs its own CPU
+    assert pin_cpus_for(3, cpus=[0, 1]) is None  # more runs than CPUs: leave it to the kernel
+    assert pin_cpus_for(3, cpus=[2, 5, 7, 9]) == [2, 5, 7]
+
+
+def _affinities() -> tuple[set[int], str]:
+    """This worker's CPUs and what a child process it starts reports (a run's processes)."""
+    import subprocess
+    import sys
+
+    child = subprocess.run(
+        [sys.executable, "-c", "import os; print(sorted(os.sched_getaffinity(0)))"],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    return os.sched_getaffinity(0), child.stdout.strip()
+
+
+def test_pool_initializer_pins_the_worker():
+    """A worker takes one CPU from the queue; its children (a run's processes) inherit it."""
+    if not hasattr(os, "sched_setaffinity"):
+        pytest.skip("no CPU affinity on this platform")
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    cpu = max(os.sched_getaffinity(0))
+    q = multiprocessing.Queue()
+    q.put(cpu)
+    with ProcessPoolExecutor(max_workers=1, initializer=_pin_worker, initargs=(q,)) as ex:
+        assert ex.submit(_affinities).result(timeout=60) == ({cpu}, f"[{cpu}]")
 
 
 def test_vehicle_argv_passes_the_spin(tmp_path):

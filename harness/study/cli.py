@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
+import queue
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -71,6 +73,11 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--run-plots", action="store_true", help="also each run's plots/*.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
+        "--no-pin-cpus",
+        action="store_true",
+        help="do not pin each local worker (its run's vehicle and controller) to one CPU",
+    )
+    p.add_argument(
         "--rescan",
         action="store_true",
         help="run nothing: re-judge the seed-NNNN runs already in --out (sweep.json, figures)",
@@ -122,6 +129,36 @@ def lockstep_spin_for(parallel_runs: int, cpus: int | None = None) -> float | No
     return 0.0 if 2 * parallel_runs > cpus else None
 
 
+def pin_cpus_for(parallel_runs: int, cpus: list[int] | None = None) -> list[int] | None:
+    """CPUs to pin ``parallel_runs`` local workers to, one each, or ``None`` (no pinning).
+
+    Pinned when the runs' processes outnumber the CPUs (the vehicles then block at once, see
+    :func:`lockstep_spin_for`) but the runs do not: a lockstep run is a ping-pong that keeps one
+    CPU busy at a time, and with its vehicle and controller on one CPU every hand-off is a
+    same-CPU wake-up. Across CPUs each wake-up of the blocked peer costs a cross-CPU wake-up of
+    a vCPU; measured on this 2-vCPU VM: a UDP ping-pong cost the waiting side 36 us of CPU per
+    round trip across CPUs, 5 us on one; a hover_bootstrap run 14.2 -> 12.5 s CPU (vehicle
+    8.8 -> 7.8 s, ``fly`` 5.3 -> 4.8 s) at the same wall time. Workers inherit nothing else:
+    results do not change (lockstep).
+    """
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    cpus = sorted(os.sched_getaffinity(0)) if cpus is None else cpus
+    if 2 * parallel_runs <= len(cpus) or parallel_runs > len(cpus):
+        return None
+    return cpus[:parallel_runs]
+
+
+def _pin_worker(cpu_queue) -> None:
+    """Pool initializer: this worker (and the run processes it starts) on the next free CPU;
+    a worker beyond the CPUs handed out (none should start) stays unpinned."""
+    try:
+        cpu = cpu_queue.get(timeout=5.0)
+    except queue.Empty:
+        return
+    os.sched_setaffinity(0, {cpu})
+
+
 def run_sweep(
     scenario: Path,
     seeds: list[int],
@@ -133,11 +170,13 @@ def run_sweep(
     progress: bool = True,
     setpoint_m: float | None = None,
     lockstep_spin_wall_s: float | Literal["auto"] | None = "auto",
+    pin_cpus: bool = True,
 ) -> tuple[list[dict], float]:
     """Run every seed; returns (per-run results sorted by seed, wall time). ``setpoint_m``
     (:func:`setpoint_alt_m`) is read from the scenario if not given. ``lockstep_spin_wall_s``:
     the vehicles' ``--lockstep-spin`` (``"auto"``: :func:`lockstep_spin_for` for local runs,
-    ``None``: the vehicle's default)."""
+    ``None``: the vehicle's default). ``pin_cpus``: local workers pinned to one CPU each where
+    :func:`pin_cpus_for` says so."""
     t0 = time.perf_counter()
     if setpoint_m is None:
         from harness.scenario.schema import load_scenario
@@ -177,7 +216,14 @@ def run_sweep(
     else:
         n = min(workers or os.cpu_count() or 1, len(seeds))
         args = run_args(lockstep_spin_for(n) if auto else lockstep_spin_wall_s)
-        with ProcessPoolExecutor(max_workers=n) as ex:
+        pins = pin_cpus_for(n) if pin_cpus else None
+        pool: dict[str, Any] = {}
+        if pins:
+            cpu_queue = multiprocessing.Queue()
+            for cpu in pins:
+                cpu_queue.put(cpu)
+            pool = {"initializer": _pin_worker, "initargs": (cpu_queue,)}
+        with ProcessPoolExecutor(max_workers=n, **pool) as ex:
             futures = [ex.submit(run_seed, *a) for a in args]
             for fut in as_completed(futures):
                 done(fut.result())
@@ -208,7 +254,7 @@ def sweep_command(args: argparse.Namespace) -> int:
         results, wall = run_sweep(
             args.scenario, seeds, out, workers=args.workers, scheduler=args.scheduler,
             timeout_s=args.timeout, run_plots=args.run_plots, progress=not args.no_progress,
-            setpoint_m=setpoint,
+            setpoint_m=setpoint, pin_cpus=not getattr(args, "no_pin_cpus", False),
         )  # fmt: skip
     figures: list[str] = []
     if not args.no_figures:
