@@ -233,3 +233,97 @@ def test_vehicle_argv_passes_the_spin(tmp_path):
     assert "--lockstep-spin" not in vehicle_argv(s, 1, paths, seed=0)
     veh = vehicle_argv(s, 1, paths, seed=0, lockstep_spin_wall_s=0.0)
     assert veh[veh.index("--lockstep-spin") + 1] == "0"
+
+
+def _reference_attitude_command(sp, offboard_thrust: float):
+    """Commander.handle_setpoint's attitude path before the speed-up (dataclass constructor,
+    the rate loop always run): the command, or None for a rejected setpoint."""
+    from harness.autopilot.commander import (
+        _RATE_AXES,
+        TM_ATTITUDE_IGNORE,
+        TM_THROTTLE_IGNORE,
+        _clamp,
+        _finite,
+    )
+    from harness.dynamics.frames import euler_from_quat
+    from harness.dynamics.state import AttitudeMode, YawMode
+
+    tm = int(sp.type_mask)
+    w, x, y, z = sp.quat_wxyz
+    rr, pr, yr = sp.body_rates_frd_radps
+    use_att = not (tm & TM_ATTITUDE_IGNORE)
+    use_thr = not (tm & TM_THROTTLE_IGNORE)
+    if use_att:
+        if not _finite(w, x, y, z):
+            return None
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        if n < 0.5 or n > 2.0:
+            return None
+        w, x, y, z = w / n, x / n, y / n, z / n
+    rates = [0.0, 0.0, 0.0]
+    for i, val, (bit, lim) in zip(range(3), (rr, pr, yr), _RATE_AXES, strict=True):
+        if tm & bit:
+            continue
+        if not math.isfinite(val):
+            return None
+        if abs(val) > lim:
+            val = _clamp(val, -lim, lim)
+        rates[i] = val
+    thrust = offboard_thrust
+    if use_thr:
+        thrust = sp.thrust_norm
+        if not math.isfinite(thrust):
+            return None
+        if thrust < 0.0 or thrust > 1.0:
+            thrust = _clamp(thrust, 0.0, 1.0)
+    if use_att:
+        roll, pitch, yaw = euler_from_quat(w, x, y, z)
+        return InnerLoopCommand(
+            roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw, yaw_rate_radps=rates[2],
+            thrust_norm=thrust, yaw_mode=YawMode.ANGLE, attitude_mode=AttitudeMode.ANGLE,
+        )  # fmt: skip
+    return InnerLoopCommand(
+        roll_rate_radps=rates[0], pitch_rate_radps=rates[1], yaw_rate_radps=rates[2],
+        thrust_norm=thrust, yaw_mode=YawMode.RATE, attitude_mode=AttitudeMode.BODY_RATE,
+    )  # fmt: skip
+
+
+def test_attitude_setpoint_path_matches_the_dataclass_code():
+    """Fast constructors and the skipped rate loop give the same commands, bit for bit."""
+    from harness.autopilot.commander import AttitudeSetpoint, Commander
+    from harness.autopilot.params import ParameterTable
+    from harness.mavlink.server import _new_attitude_setpoint
+
+    rng = np.random.default_rng(7)
+    commander = Commander(ParameterTable.px4_defaults())
+    special = [float("nan"), float("inf"), 0.0, -0.0, 1e9]
+    masks = [7, 0, 1, 2, 4, 3, 6, 64, 128, 128 | 64, 7 | 64, 7 | 128]
+    n_accepted = 0
+    for k in range(3000):
+        q = tuple(float(v) for v in rng.normal(0.0, 1.0, 4))
+        rates = tuple(float(v) for v in rng.normal(0.0, 5.0, 3))
+        thrust = float(rng.uniform(-0.5, 1.5))
+        if k % 7 == 0:
+            q = (special[k % 5], *q[1:])
+        if k % 11 == 0:
+            rates = (rates[0], special[k % 5], rates[2])
+        if k % 13 == 0:
+            thrust = special[k % 5]
+        fields = (q, rates, thrust, masks[k % len(masks)], k)
+        sp = _new_attitude_setpoint(*fields)
+        assert sp == AttitudeSetpoint(*fields) and type(sp) is AttitudeSetpoint
+        want = _reference_attitude_command(sp, commander._offboard_thrust)
+        before = commander._offboard_cmd
+        assert commander.handle_setpoint(float(k), sp) is (want is not None)
+        got = commander._offboard_cmd
+        if want is None:
+            assert got is before
+            continue
+        n_accepted += 1
+        assert type(got) is InnerLoopCommand
+        for f in dataclasses.fields(InnerLoopCommand):
+            a, b = getattr(got, f.name), getattr(want, f.name)
+            assert type(a) is type(b) and (a == b or (a != a and b != b)), f.name
+            if isinstance(a, float):
+                assert math.copysign(1.0, a) == math.copysign(1.0, b), f.name
+    assert n_accepted > 1000

@@ -43,6 +43,7 @@ from harness.dynamics.state import (
     InnerLoopCommand,
     VehicleState,
     YawMode,
+    fast_constructor,
 )
 
 # MAV_RESULT
@@ -130,6 +131,13 @@ _RATE_AXES = (
     (TM_PITCH_RATE_IGNORE, MAX_ROLLPITCH_RATE_RADPS),
     (TM_YAW_RATE_IGNORE, MAX_YAW_RATE_RADPS),
 )
+
+
+#: every body rate ignored (what ``fly`` sends: attitude + thrust): the rate loop has no work
+_ALL_RATES_IGNORE = TM_ROLL_RATE_IGNORE | TM_PITCH_RATE_IGNORE | TM_YAW_RATE_IGNORE
+
+#: InnerLoopCommand by position, all nine fields (its frozen __init__ costs 2x; once a tick)
+_new_command = fast_constructor(InnerLoopCommand)
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:
@@ -427,7 +435,8 @@ class Commander:
                 return False
             w, x, y, z = w / n, x / n, y / n, z / n
         rates = [0.0, 0.0, 0.0]
-        for i, val, (bit, lim) in zip(range(3), (rr, pr, yr), _RATE_AXES, strict=True):
+        rate_axes = () if tm & _ALL_RATES_IGNORE == _ALL_RATES_IGNORE else _RATE_AXES
+        for i, val, (bit, lim) in zip(range(3), (rr, pr, yr), rate_axes, strict=False):
             if tm & bit:
                 continue
             if not math.isfinite(val):
@@ -448,24 +457,15 @@ class Commander:
                 thrust = _clamp(thrust, 0.0, 1.0)
         if use_att:
             roll, pitch, yaw = euler_from_quat(w, x, y, z)
-            cmd = InnerLoopCommand(
-                roll_rad=roll,
-                pitch_rad=pitch,
-                yaw_rad=yaw,
-                yaw_rate_radps=rates[2],
-                thrust_norm=thrust,
-                yaw_mode=YawMode.ANGLE,
-                attitude_mode=AttitudeMode.ANGLE,
+            # roll, pitch, yaw, yaw rate, thrust, yaw mode, attitude mode, roll/pitch rate
+            cmd = _new_command(
+                roll, pitch, yaw, rates[2], thrust, YawMode.ANGLE, AttitudeMode.ANGLE, 0.0, 0.0
             )
         else:
-            cmd = InnerLoopCommand(
-                roll_rate_radps=rates[0],
-                pitch_rate_radps=rates[1],
-                yaw_rate_radps=rates[2],
-                thrust_norm=thrust,
-                yaw_mode=YawMode.RATE,
-                attitude_mode=AttitudeMode.BODY_RATE,
-            )
+            cmd = _new_command(
+                0.0, 0.0, 0.0, rates[2], thrust, YawMode.RATE, AttitudeMode.BODY_RATE, rates[0],
+                rates[1],
+            )  # fmt: skip
         if clamped:
             self.stats.setpoints_clamped += 1
         self.stats.setpoints_accepted += 1

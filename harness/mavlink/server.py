@@ -53,7 +53,7 @@ from harness.autopilot.params import (
     ParameterTable,
     decode_wire,
 )
-from harness.dynamics.state import VehicleState
+from harness.dynamics.state import VehicleState, fast_constructor
 from harness.mavlink import telemetry as tm
 from harness.mavlink.links import Link
 from harness.mavlink.telemetry import StreamScheduler, TelemetryEncoder
@@ -109,6 +109,10 @@ DROP_COUNTERS = (
     "bad_signature",
     "parser_errors",
 )
+
+
+#: AttitudeSetpoint by position (its frozen __init__ costs ~2.5x; one setpoint a tick)
+_new_attitude_setpoint = fast_constructor(AttitudeSetpoint)
 
 
 def _allow_all(_mav, _msg_id) -> bool:
@@ -384,12 +388,13 @@ class VehicleServer:
 
     def _on_set_attitude_target(self, m, src_sys, src_comp):
         q = m.q
-        sp = AttitudeSetpoint(
-            quat_wxyz=(q[0], q[1], q[2], q[3]),
-            body_rates_frd_radps=(m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate),
-            thrust_norm=m.thrust,
-            type_mask=m.type_mask,
-            time_boot_ms=m.time_boot_ms,
+        # quat_wxyz, body_rates_frd_radps, thrust_norm, type_mask, time_boot_ms
+        sp = _new_attitude_setpoint(
+            (q[0], q[1], q[2], q[3]),
+            (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate),
+            m.thrust,
+            m.type_mask,
+            m.time_boot_ms,
         )
         ok = self.commander.handle_setpoint(self._now_s, sp)
         return self._count_setpoint(ok, int(m.time_boot_ms))
