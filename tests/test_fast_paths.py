@@ -327,3 +327,29 @@ def test_attitude_setpoint_path_matches_the_dataclass_code():
             if isinstance(a, float):
                 assert math.copysign(1.0, a) == math.copysign(1.0, b), f.name
     assert n_accepted > 1000
+
+
+def _fake_run_seed(scenario, seed, out, *rest) -> dict:
+    """Stands in for ``run_seed`` in a pool worker: reports the worker's CPUs."""
+    return {"seed": seed, "passed": True, "cpus": sorted(os.sched_getaffinity(0))}
+
+
+def test_run_sweep_pins_its_workers(monkeypatch, tmp_path):
+    """``run_sweep`` hands each local worker one CPU from :func:`pin_cpus_for` (here forced)."""
+    if not hasattr(os, "sched_setaffinity"):
+        pytest.skip("no CPU affinity on this platform")
+    import harness.study.cli as study_cli
+
+    cpu = max(os.sched_getaffinity(0))
+    monkeypatch.setattr(study_cli, "run_seed", _fake_run_seed)
+    monkeypatch.setattr(study_cli, "pin_cpus_for", lambda n: [cpu] * n)
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "pid_hover.toml"
+    results, _ = study_cli.run_sweep(
+        scenario, [0, 1, 2, 3], tmp_path, workers=2, progress=False, setpoint_m=1.0
+    )
+    assert [r["cpus"] for r in results] == [[cpu]] * 4
+    monkeypatch.setattr(study_cli, "pin_cpus_for", lambda n: None)
+    results, _ = study_cli.run_sweep(
+        scenario, [0, 1], tmp_path, workers=2, progress=False, setpoint_m=1.0, pin_cpus=False
+    )
+    assert all(r["cpus"] == sorted(os.sched_getaffinity(0)) for r in results)
