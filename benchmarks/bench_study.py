@@ -3,7 +3,7 @@ to the 100-run study.
 
     python benchmarks/bench_study.py [--scenario scenarios/hover_bootstrap.toml] [--runs 2]
                                      [--workers 2] [--out /tmp/bench_study]
-                                     [--lockstep-spin auto|default|WALL_S]
+                                     [--lockstep-spin auto|default|WALL_S] [--no-pin-cpus]
 
 Prints wall time per run, the real-time factor, the sweep's wall time and the projection
 ``100 / workers x wall per run`` (which assumes the machine is otherwise idle).
@@ -33,14 +33,20 @@ def main(argv: list[str] | None = None) -> int:
         help="the vehicles' --lockstep-spin: auto (what `sitl sweep` does), default (the "
         "vehicle's 2 ms) or seconds",
     )
+    p.add_argument(
+        "--no-pin-cpus",
+        action="store_true",
+        help="workers not pinned to one CPU each (`sitl sweep --no-pin-cpus`), for an A/B",
+    )
     a = p.parse_args(argv)
     seeds = list(range(a.seed0, a.seed0 + a.runs))
     spin = {"auto": "auto", "default": None}.get(a.lockstep_spin)
     if spin is None and a.lockstep_spin != "default":
         spin = float(a.lockstep_spin)
     results, wall = run_sweep(
-        a.scenario, seeds, a.out, workers=a.workers, progress=False, lockstep_spin_wall_s=spin
-    )
+        a.scenario, seeds, a.out, workers=a.workers, progress=False, lockstep_spin_wall_s=spin,
+        pin_cpus=not a.no_pin_cpus,
+    )  # fmt: skip
     per_run = [r["wall_time_s"] for r in results if r.get("wall_time_s")]
     sims = [r["sim_time_s"] for r in results if r.get("sim_time_s")]
     mean = sum(per_run) / len(per_run)
@@ -49,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
         "runs": len(results),
         "workers": a.workers,
         "lockstep_spin": a.lockstep_spin,
+        "pin_cpus": not a.no_pin_cpus,
         "sweep_wall_s": wall,
         "wall_per_run_s": per_run,
         "realtime_factor": (sum(sims) / sum(per_run)) if sims else None,
