@@ -29,10 +29,10 @@ class ImuModel:
     """Per sample, in this order of draws: gyro bias walk, accel bias walk, gyro noise, accel
     noise (three each; a term whose std is 0 draws nothing).
 
-    Speed: with every term on (the default) the twelve draws of a sample come from one
-    ``standard_normal(12)`` call, scaled per element. ``normal(0, s, 3)`` is ``0 + s * z`` per
-    element of the same stream, so the values are the ones four 3-element calls give (``0 +``
-    only turns a -0.0 into 0.0, which no later addition can tell apart), at ~40 % of the cost.
+    Speed: the draws of a sample come from one ``standard_normal(3 k)`` call for the k terms
+    that are on, scaled per element. ``normal(0, s, 3)`` is ``0 + s * z`` per element of the
+    same stream, so the values are the ones separate 3-element calls give (``0 +`` only turns a
+    -0.0 into 0.0, which no later addition can tell apart), at ~40 % of the cost.
     """
 
     def __init__(self, config: ImuConfig, rng: np.random.Generator) -> None:
@@ -41,39 +41,34 @@ class ImuModel:
         self.gyro_bias_radps = np.zeros(3)
         self.accel_bias_mps2 = np.zeros(3)
         self._scales_for: tuple[float, ...] = ()
-        self._scales = np.zeros(12)
+        self._scales = np.zeros(0)
 
     def _batch_scales(self, stds: tuple[float, float, float, float]) -> np.ndarray:
-        """The 12 per-element scales of the batched draw (rebuilt when the config changed)."""
+        """Per-element scales of the terms that are on, 3 each (rebuilt when the config
+        changed)."""
         if stds != self._scales_for:
             self._scales_for = stds
-            self._scales = np.repeat(np.array(stds, dtype=float), 3)
+            self._scales = np.repeat(np.array([s for s in stds if s > 0.0], dtype=float), 3)
         return self._scales
 
     def sample(self, state: VehicleState) -> ImuReading:
         c = self.config
-        rng = self._rng
-        stds = (
-            c.gyro_bias_walk_std_radps,
-            c.accel_bias_walk_std_mps2,
-            c.gyro_noise_std_radps,
-            c.accel_noise_std_mps2,
-        )
-        if min(stds) > 0.0:  # every term on: one draw call
-            d = rng.standard_normal(12) * self._batch_scales(stds)
-            self.gyro_bias_radps += d[0:3]
-            self.accel_bias_mps2 += d[3:6]
-            gyro = state.rates_frd_radps + self.gyro_bias_radps + d[6:9]
-            accel = state.specific_force_frd_mps2 + self.accel_bias_mps2 + d[9:12]
-            return new_imu_reading(state.time_s, gyro, accel, c.temperature_degc)
-        if c.gyro_bias_walk_std_radps > 0.0:
-            self.gyro_bias_radps += rng.normal(0.0, c.gyro_bias_walk_std_radps, 3)
-        if c.accel_bias_walk_std_mps2 > 0.0:
-            self.accel_bias_mps2 += rng.normal(0.0, c.accel_bias_walk_std_mps2, 3)
+        gyro_walk, accel_walk = c.gyro_bias_walk_std_radps, c.accel_bias_walk_std_mps2
+        gyro_noise, accel_noise = c.gyro_noise_std_radps, c.accel_noise_std_mps2
+        scales = self._batch_scales((gyro_walk, accel_walk, gyro_noise, accel_noise))
+        d = self._rng.standard_normal(scales.size) * scales if scales.size else scales
+        k = 0
+        if gyro_walk > 0.0:
+            self.gyro_bias_radps += d[k : k + 3]
+            k += 3
+        if accel_walk > 0.0:
+            self.accel_bias_mps2 += d[k : k + 3]
+            k += 3
         gyro = state.rates_frd_radps + self.gyro_bias_radps
         accel = state.specific_force_frd_mps2 + self.accel_bias_mps2
-        if c.gyro_noise_std_radps > 0.0:
-            gyro = gyro + rng.normal(0.0, c.gyro_noise_std_radps, 3)
-        if c.accel_noise_std_mps2 > 0.0:
-            accel = accel + rng.normal(0.0, c.accel_noise_std_mps2, 3)
+        if gyro_noise > 0.0:
+            gyro = gyro + d[k : k + 3]
+            k += 3
+        if accel_noise > 0.0:
+            accel = accel + d[k : k + 3]
         return new_imu_reading(state.time_s, gyro, accel, c.temperature_degc)
