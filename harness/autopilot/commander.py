@@ -435,8 +435,9 @@ class Commander:
                 return False
             w, x, y, z = w / n, x / n, y / n, z / n
         rates = [0.0, 0.0, 0.0]
+        # no rate loop when every rate is ignored (what fly sends); zip stops at the empty axes
         rate_axes = () if tm & _ALL_RATES_IGNORE == _ALL_RATES_IGNORE else _RATE_AXES
-        for i, val, (bit, lim) in zip(range(3), (rr, pr, yr), rate_axes, strict=False):
+        for i, ((bit, lim), val) in enumerate(zip(rate_axes, (rr, pr, yr), strict=False)):
             if tm & bit:
                 continue
             if not math.isfinite(val):

@@ -115,6 +115,23 @@ DROP_COUNTERS = (
 _new_attitude_setpoint = fast_constructor(AttitudeSetpoint)
 
 
+def _split_datagrams(frames: list[bytes]) -> list[bytes]:
+    """Frames packed in order into datagrams of at most MAX_DATAGRAM bytes (a frame is never
+    split; one bigger than that goes alone)."""
+    datagrams = []
+    cur: list[bytes] = []
+    size = 0
+    for f in frames:
+        if size + len(f) > MAX_DATAGRAM and cur:
+            datagrams.append(b"".join(cur))
+            cur, size = [], 0
+        cur.append(f)
+        size += len(f)
+    if cur:
+        datagrams.append(b"".join(cur))
+    return datagrams
+
+
 def _allow_all(_mav, _msg_id) -> bool:
     return True  # decide after parsing, so that refusals are counted by message type
 
@@ -467,22 +484,8 @@ class VehicleServer:
             for f in frames:
                 self.tap(f)
         datagram = b"".join(frames)
-        if len(datagram) <= MAX_DATAGRAM:  # the usual burst: one datagram, no splitting
-            st["tx_bytes"] += len(datagram)
-            for link in self.links:
-                link.send(datagram)
-            return
-        datagrams = []
-        cur: list[bytes] = []
-        size = 0
-        for f in frames:
-            if size + len(f) > MAX_DATAGRAM and cur:
-                datagrams.append(b"".join(cur))
-                cur, size = [], 0
-            cur.append(f)
-            size += len(f)
-        if cur:
-            datagrams.append(b"".join(cur))
+        # the usual burst fits one datagram; a bigger one is split between frames
+        datagrams = [datagram] if len(datagram) <= MAX_DATAGRAM else _split_datagrams(frames)
         for d in datagrams:
             st["tx_bytes"] += len(d)
             for link in self.links:

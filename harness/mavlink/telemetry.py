@@ -252,22 +252,14 @@ class TelemetryEncoder:
 
     # -- inputs -----------------------------------------------------------------------------
     def update_readings(self, now_s: float, readings: SensorReadings | None) -> None:
-        """Keep the newest sample of each sensor and when it came (runs every tick: unrolled)."""
+        """Keep the newest sample of each sensor and when it came."""
         if readings is None:
             return
-        seen = self._last_seen
-        if readings.imu is not None:
-            self.imu = readings.imu
-            seen["imu"] = now_s
-        if readings.baro is not None:
-            self.baro = readings.baro
-            seen["baro"] = now_s
-        if readings.gps is not None:
-            self.gps = readings.gps
-            seen["gps"] = now_s
-        if readings.rangefinder is not None:
-            self.rangefinder = readings.rangefinder
-            seen["rangefinder"] = now_s
+        for name in ("imu", "baro", "gps", "rangefinder"):
+            r = getattr(readings, name)
+            if r is not None:
+                setattr(self, name, r)
+                self._last_seen[name] = now_s
 
     def _healthy(self, name: str, now_s: float, max_age_s: float = 1.0) -> bool:
         t = self._last_seen.get(name)
