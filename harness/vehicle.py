@@ -288,6 +288,8 @@ class SimulatedVehicle:
                 last_tick = end_tick is not None and clock.tick >= end_tick
                 if lockstep and not last_tick:
                     engaged = self._lockstep_wait(now_s, engaged, wait_first, timeout_s)
+                    if engaged:  # True exactly when this tick was answered
+                        self._last_answer_wall_s = time.monotonic()
                 command = self.commander.inner_loop_command(now_s, estimate)
                 for filter_command in self._filter_command_hooks:
                     command = filter_command(now_s, command)
@@ -328,7 +330,6 @@ class SimulatedVehicle:
         """
         if engaged:
             if self.server.wait_for_setpoint(now_s, timeout_s):
-                self._last_answer_wall_s = time.monotonic()
                 return True
             self.lockstep_timeouts += 1
             self.clock.restart_pacing()
@@ -358,10 +359,7 @@ class SimulatedVehicle:
             # after a crash, say): poll once per tick instead of waiting 1 ms, which cost a
             # crashed 680 s run ~20 s of idle wall time. Any answer still re-engages at once.
             free_run_wait_s = 0.0
-        if self.server.wait_for_setpoint(now_s, free_run_wait_s):
-            self._last_answer_wall_s = time.monotonic()
-            return True
-        return False
+        return self.server.wait_for_setpoint(now_s, free_run_wait_s)
 
     def _flags(self, crashed: bool) -> tuple[bool, str, bool, bool, bool]:
         """Autopilot flags recorded with a tick: armed, mode, failsafe, offboard signal, crash."""

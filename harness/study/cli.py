@@ -125,8 +125,15 @@ def lockstep_spin_for(parallel_runs: int, cpus: int | None = None) -> float | No
     sweep that keeps every CPU busy it is CPU taken from the other runs (measured on 2 CPUs,
     2 workers: ~2-5 s of vehicle CPU per hover_bootstrap run). Results do not change: lockstep.
     """
-    cpus = cpus or os.cpu_count() or 1
+    cpus = cpus or len(usable_cpus())
     return 0.0 if 2 * parallel_runs > cpus else None
+
+
+def usable_cpus() -> list[int]:
+    """The CPUs this process may run on (its affinity set where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return sorted(os.sched_getaffinity(0))
+    return list(range(os.cpu_count() or 1))
 
 
 def pin_cpus_for(parallel_runs: int, cpus: list[int] | None = None) -> list[int] | None:
@@ -143,7 +150,7 @@ def pin_cpus_for(parallel_runs: int, cpus: list[int] | None = None) -> list[int]
     """
     if not hasattr(os, "sched_setaffinity"):
         return None
-    cpus = sorted(os.sched_getaffinity(0)) if cpus is None else cpus
+    cpus = usable_cpus() if cpus is None else cpus
     if 2 * parallel_runs <= len(cpus) or parallel_runs > len(cpus):
         return None
     return cpus[:parallel_runs]

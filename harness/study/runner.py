@@ -12,6 +12,7 @@ import argparse
 import contextlib
 import json
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,7 @@ def read_truth(
 
 
 def select_numeric(
-    cols: dict[str, np.ndarray], columns: tuple[str, ...] = TRUTH_COLUMNS
+    cols: Mapping[str, np.ndarray], columns: tuple[str, ...] = TRUTH_COLUMNS
 ) -> dict[str, np.ndarray] | None:
     """:func:`read_truth`'s selection from columns already read (``None`` if there are none)."""
     if not cols:
