@@ -16,6 +16,7 @@ The loop never imports the controller; it only sees MAVLink.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
 import threading
@@ -395,6 +396,11 @@ class SimulatedVehicle:
     def close(self) -> None:
         for plugin in self.plugins:
             plugin.close()
+        # tell the clients the run is over (PX4: HEARTBEAT MAV_STATE_POWEROFF on shutdown), so
+        # that a controller ends its session now rather than after its link-loss timeout
+        self.commander.power_off()
+        with contextlib.suppress(OSError):
+            self.server.announce_power_off()
         self.server.close()
         if self.truth is not None:
             self.truth.close()

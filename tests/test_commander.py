@@ -13,6 +13,8 @@ from harness.autopilot.commander import (
     MAV_RESULT_TEMPORARILY_REJECTED,
     MAV_RESULT_UNSUPPORTED,
     MAV_STATE_CRITICAL,
+    MAV_STATE_POWEROFF,
+    MAV_STATE_STANDBY,
     AttitudeSetpoint,
     Commander,
     ManualSetpoint,
@@ -185,6 +187,18 @@ def test_crash_disarms_and_blocks_arming():
     assert s.cmd(400, ARM) == MAV_RESULT_TEMPORARILY_REJECTED
     s.c.reset()
     assert s.cmd(400, ARM) == MAV_RESULT_ACCEPTED
+
+
+def test_power_off_is_announced_once_and_overrides_other_states():
+    s = Sim()
+    assert s.c.system_status == MAV_STATE_STANDBY
+    seq = s.c.change_seq
+    s.c.power_off()
+    s.c.power_off()
+    assert s.c.system_status == MAV_STATE_POWEROFF
+    assert s.c.change_seq == seq + 1  # one HEARTBEAT forced, not one per call
+    s.tick(1, crashed=True)
+    assert s.c.system_status == MAV_STATE_POWEROFF
 
 
 def test_disarm_in_air_refused_unless_forced():

@@ -135,6 +135,24 @@ def test_vehicle_killed_is_link_loss(flight_factory):
     assert_log_complete(f)
 
 
+def test_vehicle_end_powers_off_and_fly_leaves_at_once(flight_factory):
+    """At its end the vehicle says MAV_STATE_POWEROFF; fly ends its session on it, with exit 0,
+    instead of landing blind and waiting for its link-loss timeout (exit 1, LINK LOST)."""
+    f = flight_factory(
+        fly_args=["--link-timeout", "30"],
+        vehicle_args=["--lockstep-start", "wait", "--duration", "8"],
+    )
+    assert f.vehicle.wait(timeout=60) == 0, f.output
+    t_end = time.monotonic()
+    code = f.fly.wait(timeout=20)
+    assert code == 0, f.output
+    assert time.monotonic() - t_end < 5
+    assert "vehicle is powering off (HEARTBEAT MAV_STATE_POWEROFF)" in f.output
+    assert "done (ok): vehicle powered off" in f.output
+    rows = assert_log_complete(f)
+    assert float(rows[-1]["t_s"]) == pytest.approx(8.0, abs=0.05)
+
+
 def test_lockstep_run_is_deterministic(tmp_path):
     """Two lockstep flights give byte-identical controller logs (everything on vehicle time)."""
     logs = []

@@ -32,6 +32,9 @@ def test_sitl_run_pid_hover_passes(tmp_path):
     assert s["passed"] is True and all(c["verdict"] == "pass" for c in s["criteria"])
     assert s["sim_time_s"] == pytest.approx(90.0, abs=0.05)
     assert s["exit_codes"]["vehicle"] == 0
+    # fly left by itself on the vehicle's POWEROFF heartbeat: no SIGINT from the runner
+    assert s["processes"]["controller"]["stopped_by"] is None
+    assert s["exit_codes"]["controller"] == 0
     truth = read_csv_columns(out / "truth.csv")
     assert truth["time_s"].size == pytest.approx(90 * 36, abs=2)
     # the tlog is readable by pymavlink (what mavlogdump.py uses)

@@ -154,6 +154,7 @@ class Session:
         self.exit_code = EXIT_OK
         self.reason = ""
         self._stop_request: str | None = None
+        self._closing = False  # set once the session is writing its logs and leaving
         self._events: list[str] = []
         self._mode_cmd: PendingCommand | None = None
         self._hb_after_mode_ack = False
@@ -184,6 +185,8 @@ class Session:
     # ------------------------------------------------------------------ signals
     def request_stop(self, reason: str) -> None:
         """Ask the session to leave cleanly at the next step (signal-handler safe)."""
+        if self._closing:
+            return  # already leaving: an interrupt must not cut the logs short
         if self._stop_request is None:
             self._stop_request = reason
         else:  # second request: leave now
@@ -210,8 +213,7 @@ class Session:
             self._blind_land()
             return EXIT_FAILED
         finally:
-            for s, h in old.items():
-                signal.signal(s, h)
+            self._closing = True  # signals are ignored until the logs are written
             try:
                 self.policy.close()
             except Exception as exc:
@@ -224,6 +226,8 @@ class Session:
                 self.cfg.state_source.close()
             if self.conn is not None:
                 self.conn.close()
+            for s, h in old.items():
+                signal.signal(s, h)
 
     def _run(self) -> int:
         cfg = self.cfg
@@ -510,6 +514,12 @@ class Session:
         return False
 
     def _on_heartbeat(self, msg) -> None:
+        if msg.system_status == mavlink.MAV_STATE_POWEROFF and self.phase not in _NO_POWEROFF:
+            # the vehicle is shutting down (a simulation's end, a GCS shutdown): nothing is left
+            # to fly, land or disarm, and waiting for the link-loss timeout would gain nothing
+            self.event("vehicle is powering off (HEARTBEAT MAV_STATE_POWEROFF): session ends")
+            self._finish("vehicle powered off", failed=False)
+            return
         armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         mode = self.flavor.mode_name(msg.custom_mode) if self.flavor else str(msg.custom_mode)
         if self.phase is not Phase.CONNECTING and (armed != self.armed or mode != self.mode):
@@ -852,6 +862,11 @@ class Session:
                     send_command(self.conn.mav, self.target_system, self.target_component, spec, i)
         except OSError:
             pass
+
+
+#: phases in which a POWEROFF HEARTBEAT is not acted on: before the session has a vehicle (a
+#: stale one may still be saying goodbye) and after it has ended
+_NO_POWEROFF = (Phase.CONNECTING, Phase.DONE)
 
 
 class _NoVehicleError(RuntimeError):

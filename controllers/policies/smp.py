@@ -358,7 +358,8 @@ class SmpPolicy:
         n = self.primitive.reservoir.config.n_units if self.primitive is not None else 0
         r = np.array(self._states, dtype=np.float32).reshape(-1, n)
         path = Path(path)
-        np.savez_compressed(
+        # float32 states hardly compress (-11 %) and compressing cost ~0.1 s at the end of a run
+        np.savez(
             path, r=r, t_s=rows[:, 0], phase=rows[:, 1], agl_m=rows[:, 2], thrust=rows[:, 3]
         )
         return path

@@ -64,6 +64,7 @@ LANDED_LANDING = 4
 MAV_STATE_STANDBY = 3
 MAV_STATE_ACTIVE = 4
 MAV_STATE_CRITICAL = 5
+MAV_STATE_POWEROFF = 7
 
 # MAV_SEVERITY
 SEV_EMERGENCY = 0
@@ -191,6 +192,8 @@ class Commander:
         self.mode_number: int | None = None
         self.crashed = False
         self.failsafe = False
+        #: the simulation is ending: HEARTBEAT says MAV_STATE_POWEROFF (see :meth:`power_off`)
+        self.powering_off = False
         self.landed = True
         self.landed_state = LANDED_ON_GROUND
         self.home_ned_m: tuple[float, float, float] | None = None
@@ -222,8 +225,18 @@ class Commander:
     def manual_signal_at(self, now_s: float) -> bool:
         return (now_s - self.last_manual_s) < self.params["COM_RC_LOSS_T"]
 
+    def power_off(self) -> None:
+        """The vehicle is about to stop (end of the simulated run, Ctrl-C): from now on the
+        HEARTBEAT reports MAV_STATE_POWEROFF, as PX4 does once a shutdown has begun, so that a
+        client can end its session at once instead of waiting for a link-loss timeout."""
+        if not self.powering_off:
+            self.powering_off = True
+            self.change_seq += 1
+
     @property
     def system_status(self) -> int:
+        if self.powering_off:
+            return MAV_STATE_POWEROFF
         if self.crashed or self.failsafe:
             return MAV_STATE_CRITICAL
         return MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY

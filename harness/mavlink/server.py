@@ -545,6 +545,15 @@ class VehicleServer:
             self._answered = False
         self._send(frames)
 
+    def announce_power_off(self) -> None:
+        """Send queued replies and a HEARTBEAT now (the run's last frames): after
+        :meth:`Commander.power_off` it says MAV_STATE_POWEROFF. Nothing before the first burst."""
+        if self._last_state is None or not self.links:
+            return
+        self._seen_change_seq = self.commander.change_seq
+        heartbeat = self.telemetry.encode([tm.HEARTBEAT], self._now_s, self._last_state)
+        self._send(self._take_replies() + heartbeat)
+
     def _report_drops(self) -> None:
         total = sum(self.stats[k] for k in DROP_COUNTERS)
         if total == self._reported_drops:

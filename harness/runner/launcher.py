@@ -30,6 +30,8 @@ from typing import IO, Any
 from harness.scenario.schema import Event, Scenario
 
 PROGRESS_RE = re.compile(r"^progress t_s=([-+0-9.eE]+) rtf=([-+0-9.eEinfa]+)\s*$")
+#: the vehicle prints a progress line every this many seconds of simulation time
+PROGRESS_PERIOD_S = 1.0
 SIGNALS = {"KILL": signal.SIGKILL, "TERM": signal.SIGTERM, "INT": signal.SIGINT}
 
 
@@ -282,8 +284,12 @@ def launch(
     vehicle_prefix: list[str] | None = None,
     stall_wall_s: float = 10.0,
     lockstep_spin_wall_s: float | None = None,
+    controller_exit_grace_s: float = 2.0,
 ) -> LaunchResult:
     """Run both processes to completion; never raises for process failures (see ``failures``).
+
+    After the vehicle's normal end the controller has ``controller_exit_grace_s`` of wall time to
+    exit by itself (``fly`` does on the vehicle's POWEROFF heartbeat) before SIGINT.
 
     ``lockstep_spin_wall_s``: the vehicle's ``--lockstep-spin`` (``None``: its default).
     """
@@ -371,6 +377,7 @@ def launch(
         pending.sort(key=lambda x: x[0])
         controller_event_exit = False
         controller_exit_noted = False
+        controller_exit_s = 0.0  # the runner's sim time when it saw the controller exit
         # a controller that gives up after the vehicle cut the link (link_outage) does what a
         # controller should: its exit is expected, not a process failure
         link_cut_s = min(
@@ -399,21 +406,11 @@ def launch(
                 if on_progress is not None:
                     on_progress(t_s, handles)
             if cproc.poll() is not None and not controller_exit_noted:
+                # classified once the vehicle is done too (_classify_controller_exit): an exit
+                # at the vehicle's end (POWEROFF heard) is not a death mid-run
                 controller_exit_noted = True
                 ctl.returncode = cproc.returncode
-                if result.sim_time_s >= link_cut_s - 1e-9 and not controller_event_exit:
-                    controller_event_exit = True
-                    ctl.note = f"exited after the link outage at {link_cut_s:g} s"
-                if controller_event_exit:
-                    ctl.stopped_by = "event"
-                elif cproc.returncode != 0:
-                    ctl.failed = True
-                    how = _describe_exit(cproc.returncode)
-                    ctl.note = f"{how} at about t={result.sim_time_s:.1f} s sim"
-                    result.failures.append(
-                        f"controller {how} mid-run at about t={result.sim_time_s:.1f} s sim "
-                        f"(see {paths.controller_log})"
-                    )
+                controller_exit_s = result.sim_time_s
             if vproc.poll() is not None and progress_q.empty():
                 break
             if (
@@ -449,21 +446,26 @@ def launch(
             result.failures.append(f"vehicle {veh.note} (see {paths.vehicle_log})")
         elif result.timed_out:
             veh.failed = True
+        if cproc.poll() is None and not (result.timed_out or stalled):
+            # the vehicle announced its end (HEARTBEAT MAV_STATE_POWEROFF): a controller that
+            # heeds it exits by itself once its logs are written; others are stopped below
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                cproc.wait(controller_exit_grace_s)
         if cproc.poll() is None:
             ctl.stopped_by = "timeout" if result.timed_out else "runner"
             last = _stop(cproc, stop_grace_s)
             ctl.returncode = cproc.returncode
             if last in ("SIGTERM", "SIGKILL"):
                 ctl.note = f"did not exit on SIGINT within {stop_grace_s:g} s; needed {last}"
-        elif ctl.returncode is None:
-            ctl.returncode = cproc.returncode
-            if result.sim_time_s >= link_cut_s - 1e-9:
-                ctl.stopped_by = "event"
-                ctl.note = f"exited after the link outage at {link_cut_s:g} s"
-            elif ctl.returncode != 0 and not controller_event_exit:
-                ctl.failed = True
-                ctl.note = f"{_describe_exit(ctl.returncode)} after the vehicle stopped"
-                result.failures.append(f"controller {ctl.note} (see {paths.controller_log})")
+        else:
+            if not controller_exit_noted:
+                ctl.returncode = cproc.returncode
+                controller_exit_s = result.sim_time_s
+            _classify_controller_exit(
+                ctl, result, paths, controller_exit_s, link_cut_s, controller_event_exit,
+                vehicle_ended=veh.returncode == 0 and not result.timed_out,
+                duration_s=scenario.duration_s,
+            )  # fmt: skip
         if bar is not None and not result.timed_out and veh.returncode == 0:
             bar.n = bar.total
             bar.refresh()
@@ -509,6 +511,45 @@ def add_camera_stream(
         if side.is_file():
             veh_argv += ["--camera-config", str(side)]
     return cam_port
+
+
+def _classify_controller_exit(
+    ctl: ProcessOutcome,
+    result: LaunchResult,
+    paths: RunPaths,
+    exit_s: float,
+    link_cut_s: float,
+    event_exit: bool,
+    vehicle_ended: bool,
+    duration_s: float,
+) -> None:
+    """What a controller's own exit means, once the vehicle is done too.
+
+    Expected: after a runner event that ends it, or after the vehicle cut the link. An exit at
+    the vehicle's end (seen within the last progress period, ``fly`` heeds the POWEROFF
+    HEARTBEAT) is never a process failure; a non-zero code there is the controller's own verdict
+    on its session, kept in the note. Anything else non-zero, or death by a signal, is a failure.
+    """
+    code = ctl.returncode
+    if event_exit:
+        ctl.stopped_by = "event"
+        return
+    if exit_s >= link_cut_s - 1e-9:
+        ctl.stopped_by = "event"
+        ctl.note = f"exited after the link outage at {link_cut_s:g} s"
+        return
+    if code == 0:
+        return
+    how = _describe_exit(code)
+    at_end = vehicle_ended and exit_s >= duration_s - PROGRESS_PERIOD_S - 1e-9
+    if at_end and code is not None and code > 0:
+        ctl.note = f"{how} at the vehicle's end (its verdict on the session: see its log)"
+        return
+    ctl.failed = True
+    ctl.note = f"{how} at about t={exit_s:.1f} s sim"
+    result.failures.append(
+        f"controller {how} mid-run at about t={exit_s:.1f} s sim (see {paths.controller_log})"
+    )
 
 
 def _describe_exit(code: int | None) -> str:
