@@ -64,8 +64,15 @@ def fly(
     noise_free: bool = False,
     policy: SmpPolicy | None = None,
     pauses: tuple[tuple[float, float], ...] = PAUSES,
+    pilot=None,
+    handover_s: float = 0.0,
 ) -> dict:
-    """One run; returns per-tick arrays (t, agl, thrust, phase, |W|) and the crash flag."""
+    """One run; returns per-tick arrays (t, agl, thrust, phase, |W|) and the crash flag.
+
+    ``pilot`` (a policy, e.g. ``PidPolicy``) flies until ``handover_s``: the SMP policy steps
+    beside it on the same estimates (its reservoir sees the flight) but its command is ignored, so
+    an episode can start from a hover instead of from the ground.
+    """
     fdm = QuadrotorFdm(FdmConfig())
     ss = np.random.SeedSequence(seed)
     suite_cfg = SensorSuiteConfig.noise_free() if noise_free else SensorSuiteConfig()
@@ -88,6 +95,8 @@ def fly(
         readings = suite.sample(st)
         est = _estimate(st.time_s, suite.estimate(st), readings, 1 if st.on_ground else 2)
         att, sig = policy.step(est, st.time_s)
+        if pilot is not None and st.time_s < handover_s:
+            att = pilot.step(est, st.time_s)[0]
         out["t"][k], out["agl"][k], out["thrust"][k] = st.time_s, st.agl_m, att.thrust_norm
         out["phase"][k], out["w"][k] = sig["smp_phase"], sig["w_out_norm"]
         if any(t0 <= st.time_s < t0 + d for t0, d in pauses):

@@ -8,7 +8,7 @@ halted for 2 s at ``--halt-at`` (the vehicle holds the last command); cost = alt
 
     python benchmarks/smp_refine.py RUN_DIR/primitive.npz [--method pibb|cma] [--updates 8]
         [--population 8] [--episode-s 30] [--halts T:D,...] [--seeds-per-candidate M]
-        [--workers W] [--eval-seeds 100-103] [--out refined.npz]
+        [--workers W] [--handover T_S] [--eval-seeds 100-103] [--out refined.npz]
 """
 
 from __future__ import annotations
@@ -29,16 +29,28 @@ from smp_inprocess import fly
 
 from controllers.learning.config import CmaConfig, PiBBConfig
 from controllers.learning.policy_search import DiagonalCma, PiBB
+from controllers.policies.pid import PidConfig, PidPolicy
 from controllers.policies.smp import SmpConfig, SmpPolicy
 
 
 def episode_cost(
-    primitive: Path, theta: np.ndarray, seed: int, duration_s: float, halts, cost_from_s: float
+    primitive: Path,
+    theta: np.ndarray,
+    seed: int,
+    duration_s: float,
+    halts,
+    cost_from_s: float,
+    handover_s: float = 0.0,
 ) -> float:
+    """Altitude RMSE over [cost_from_s, end] of one episode (+ 10 on a crash). ``handover_s``
+    > 0: the PID baseline takes off and hovers, the primitive takes over at ``handover_s``."""
     cfg = SmpConfig(load_path=str(primitive), seed=seed)
     policy = SmpPolicy(cfg)
     policy.primitive.set_params(theta)
-    run = fly(cfg, seed, duration_s, policy=policy, pauses=halts)
+    pilot = PidPolicy(PidConfig(alt_sp_m=cfg.alt_sp_m)) if handover_s > 0 else None
+    run = fly(
+        cfg, seed, duration_s, policy=policy, pauses=halts, pilot=pilot, handover_s=handover_s
+    )
     if run["crashed_at"] is not None:
         return 10.0 + (duration_s - run["crashed_at"]) / duration_s
     t, agl = run["t"], run["agl"]
@@ -50,10 +62,22 @@ def _episode_job(args: tuple) -> float:
     return episode_cost(*args)
 
 
-def test_rmse(primitive: Path, theta: np.ndarray, seeds: list[int]) -> list[float]:
-    """The hover_bootstrap test (120 s, halts of 3 s at +30, +60, +90 s) from the ground."""
-    halts = ((8.3 + 30, 3.0), (8.3 + 60, 3.0), (8.3 + 90, 3.0))
-    return [episode_cost(primitive, theta, s, 8.3 + 120 + 10, halts, 8.3 + 10) for s in seeds]
+def test_rmse(
+    primitive: Path, theta: np.ndarray, seeds: list[int], handover_s: float = 0.0
+) -> list[float]:
+    """The hover_bootstrap test: 120 s, halts of 3 s at +30, +60, +90 s, RMSE over all of it.
+
+    From the ground (``handover_s`` = 0: washout 8.3 s, RMSE from 10 s after it, take-off
+    included) or, as in the scenario, airborne: a PID hover hands over at ``handover_s`` and the
+    120 s start there.
+    """
+    t0 = handover_s if handover_s > 0 else 8.3
+    halts = ((t0 + 30, 3.0), (t0 + 60, 3.0), (t0 + 90, 3.0))
+    cost_from = t0 if handover_s > 0 else t0 + 10
+    return [
+        episode_cost(primitive, theta, s, t0 + 120 + 10, halts, cost_from, handover_s)
+        for s in seeds
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,6 +97,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--cost-from", type=float, default=12.0)
     p.add_argument(
+        "--handover",
+        type=float,
+        default=0.0,
+        metavar="T_S",
+        help="episodes start in a PID hover and the primitive takes over at T_S (0: from the "
+        "ground); the held-out test is always the paper-style one from the ground",
+    )
+    p.add_argument(
         "--seeds-per-candidate",
         type=int,
         default=1,
@@ -87,24 +119,25 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     policy = SmpPolicy(SmpConfig(load_path=str(a.primitive)))
     theta0 = policy.primitive.get_params()
-    scale = float(np.sqrt(np.mean(theta0**2))) or 1e-3
-    rng = np.random.default_rng(a.seed)
-    if a.method == "pibb":
-        opt = PiBB(theta0, PiBBConfig(population=a.population, sigma0=a.sigma0 * scale), rng)
-    else:
-        opt = DiagonalCma(theta0, CmaConfig(sigma0=a.sigma0 * scale, population=a.population), rng)
     halts = (
         tuple(tuple(float(x) for x in h.split(":")) for h in a.halts.split(","))
         if a.halts
         else ((a.halt_at, 2.0),)
     )
+    sigma0 = a.sigma0 * (float(np.sqrt(np.mean(theta0**2))) or 1e-3)
+
+    rng = np.random.default_rng(a.seed)
+    if a.method == "pibb":
+        opt = PiBB(theta0, PiBBConfig(population=a.population, sigma0=sigma0), rng)
+    else:
+        opt = DiagonalCma(theta0, CmaConfig(sigma0=sigma0, population=a.population), rng)
     trace = []
     m = max(1, a.seeds_per_candidate)
     pool = ProcessPoolExecutor(a.workers) if a.workers > 1 else None
     mapper = pool.map if pool is not None else map
 
     def mean_costs(thetas: list[np.ndarray], seeds: list[int]) -> list[float]:
-        jobs = [(a.primitive, th, sd, a.episode_s, halts, a.cost_from)
+        jobs = [(a.primitive, th, sd, a.episode_s, halts, a.cost_from, a.handover)
                 for th in thetas for sd in seeds]  # fmt: skip
         flat = list(mapper(_episode_job, jobs))
         return [float(np.mean(flat[i * len(seeds) : (i + 1) * len(seeds)]))
@@ -123,15 +156,21 @@ def main(argv: list[str] | None = None) -> int:
     seeds = list(range(int(a0), int(b0) + 1))
     before = test_rmse(a.primitive, theta0, seeds)
     after = test_rmse(a.primitive, opt.mean, seeds)
+    air_before = test_rmse(a.primitive, theta0, seeds, a.handover) if a.handover > 0 else None
+    air_after = test_rmse(a.primitive, opt.mean, seeds, a.handover) if a.handover > 0 else None
     if pool is not None:
         pool.shutdown()
     report = {
         "method": a.method, "updates": a.updates, "population": a.population,
-        "seeds_per_candidate": m,
+        "seeds_per_candidate": m, "handover_s": a.handover,
         "episodes": a.updates * (a.population + 1) * m, "trace": trace,
         "test_rmse_before": before, "test_rmse_after": after,
         "median_before": float(np.median(before)), "median_after": float(np.median(after)),
         "ratio": float(np.median(after) / np.median(before)) if np.median(before) else math.nan,
+        "airborne_test_rmse_before": air_before, "airborne_test_rmse_after": air_after,
+        "airborne_ratio": (
+            float(np.median(air_after) / np.median(air_before)) if air_before else None
+        ),
         "wall_s": time.perf_counter() - t_start,
     }  # fmt: skip
     if a.out is not None:

@@ -351,12 +351,16 @@ class SmpPolicy:
         if self.cfg.states_path and self._states:
             self.save_states(self.cfg.states_path)
 
+    def recorded_states(self) -> np.ndarray:
+        """The reservoir states recorded so far (rows x N, float32; see ``states_path``)."""
+        n = self.primitive.reservoir.config.n_units if self.primitive is not None else 0
+        return np.array(self._states, dtype=np.float32).reshape(-1, n)
+
     def save_states(self, path: str | Path) -> Path:
         """Reservoir states as ``r`` (rows x N, float32) with ``t_s``, ``phase`` (0 washout,
         1 learning, 2 testing), ``agl_m``, ``thrust`` per row (``numpy.load`` reads it)."""
         rows = np.array(self._state_rows, dtype=float).reshape(-1, 4)
-        n = self.primitive.reservoir.config.n_units if self.primitive is not None else 0
-        r = np.array(self._states, dtype=np.float32).reshape(-1, n)
+        r = self.recorded_states()
         path = Path(path)
         # float32 states hardly compress (-11 %) and compressing cost ~0.1 s at the end of a run
         np.savez(
