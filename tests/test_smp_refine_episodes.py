@@ -1,0 +1,53 @@
+"""The policy-search episodes of ``benchmarks/smp_refine.py`` against the real JSBSim vehicle (in
+process): with ``--handover`` the PID baseline flies until the handover, the primitive after it."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from smp_inprocess import fly
+from smp_refine import episode_cost
+
+from controllers.learning.primitive import SensorimotorPrimitive, hover_config
+from controllers.policies.pid import PidConfig, PidPolicy
+from controllers.policies.smp import SmpConfig, SmpPolicy
+
+
+@pytest.fixture
+def blank_primitive(tmp_path) -> Path:
+    """W_out = 0: the primitive's thrust is its offset, 0.6, below hover (0.627)."""
+    prim = SensorimotorPrimitive(
+        hover_config(n_units=20, thrust_offset=0.6), np.random.default_rng(0)
+    )
+    return prim.save(tmp_path / "blank.npz")
+
+
+def test_pilot_hovers_until_the_handover_then_the_primitive_commands(blank_primitive):
+    cfg = SmpConfig(load_path=str(blank_primitive), seed=3)
+    run = fly(
+        cfg, 3, 20.0, policy=SmpPolicy(cfg), pauses=(),
+        pilot=PidPolicy(PidConfig(alt_sp_m=2.0)), handover_s=15.0,
+    )  # fmt: skip
+    t, agl, thrust = run["t"], run["agl"], run["thrust"]
+    before = (t > 12.0) & (t < 15.0)
+    assert np.all(np.abs(agl[before] - 2.0) < 0.3)  # the PID took off and holds 2 m
+    assert not np.allclose(thrust[before], 0.6)  # its commands, not the primitive's
+    after = t >= 15.0 + 1e-9
+    assert np.allclose(thrust[after], 0.6)  # the blank primitive: its offset only
+    assert agl[t > 0][-1] < agl[before][-1] - 0.3  # below hover thrust: it sinks
+
+
+def test_episode_cost_of_an_airborne_start_is_lower_than_from_the_ground(blank_primitive):
+    """From the ground the blank primitive never lifts off (cost ~2 m, the whole setpoint); handed
+    over in a hover it has only begun to sink in the costed second."""
+    theta = np.zeros(20)
+    ground = episode_cost(blank_primitive, theta, 5, 16.0, (), 15.0)
+    air = episode_cost(blank_primitive, theta, 5, 16.0, (), 15.0, handover_s=15.0)
+    assert ground > 1.8
+    assert air < 0.5
