@@ -181,8 +181,8 @@ class SimulatedVehicle:
             self.commander,
             signing_key=config.signing_key,
             tap=self._tap if self.tlog else None,
+            spin_wall_s=config.clock.lockstep_spin_wall_s,
         )
-        self.server.spin_wall_s = config.clock.lockstep_spin_wall_s
         self._stop = threading.Event()
         self._progress = progress
         self._command: InnerLoopCommand = IDLE_COMMAND

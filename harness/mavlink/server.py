@@ -149,9 +149,13 @@ class VehicleServer:
         component_id: int = 1,
         report_interval_s: float = 10.0,
         tap=None,
+        spin_wall_s: float = 0.002,
     ) -> None:
         """``tap``: optional ``f(packet: bytes)`` called with every MAVLink packet sent and every
-        valid packet received (for a .tlog)."""
+        valid packet received (for a .tlog). ``spin_wall_s``: wall seconds that
+        :meth:`wait_for_setpoint` busy-polls before it blocks in select (0: block at once)."""
+        if spin_wall_s < 0:
+            raise ValueError(f"spin_wall_s must be >= 0, got {spin_wall_s}")
         if signing_key is not None and len(signing_key) != 32:
             raise ValueError("signing_key must be 32 bytes")
         self.params = params if params is not None else ParameterTable.px4_defaults()
@@ -200,7 +204,7 @@ class VehicleServer:
         self._reported_drops = 0
         self.tap = tap
         #: Wall seconds that wait_for_setpoint busy-polls before it blocks in select.
-        self.spin_wall_s = 0.002
+        self.spin_wall_s = spin_wall_s
         self._last_burst: list[bytes] = []
         self._handlers = {
             _HEARTBEAT: self._on_heartbeat,
