@@ -45,6 +45,12 @@ class _BufferedFile:
             self._file.close()
 
 
+#: One truth row: ``time_s`` as repr (exact: event windows compare against it), the other 28
+#: numbers to 9 significant digits (nanometres at metres; repr's 17 digits cost 3.5x the time
+#: of the whole row and 40 % more bytes), then the flags, mode and events.
+_TRUTH_ROW = "%r," + ",".join(["%.9g"] * 28) + ",%d,%d,%s,%d,%d,%s\n"
+
+
 class TruthRecorder(_BufferedFile):
     """``truth.csv``: one row per control tick, the state *before* the tick's command is applied.
 
@@ -76,8 +82,10 @@ class TruthRecorder(_BufferedFile):
     ) -> None:
         # One .tolist() per vector instead of a numpy scalar per element (this runs every tick)
         p = state.pos_ned_m.tolist()
-        values = (
-            state.time_s,
+        event = "|".join(self._pending_events)
+        self._pending_events.clear()
+        self._pending.append(_TRUTH_ROW % (
+            float(state.time_s),
             *p, -p[2],
             *state.vel_ned_mps.tolist(),
             *state.accel_ned_mps2.tolist(),
@@ -86,15 +94,9 @@ class TruthRecorder(_BufferedFile):
             command.thrust_norm, command.roll_rad, command.pitch_rad,
             command.yaw_rad, command.yaw_rate_radps,
             *state.motor_cmd_norm.tolist(),
-            state.thrust_n, state.ground_effect_gain, state.agl_m,
-        )  # fmt: skip
-        event = "|".join(self._pending_events)
-        self._pending_events.clear()
-        row = ",".join(map(repr, map(float, values)))
-        self._pending.append(
-            f"{row},{int(state.on_ground)},{int(armed)},{mode},{int(offboard_signal)},"
-            f"{int(crashed)},{event}\n"
-        )
+            float(state.thrust_n), float(state.ground_effect_gain), float(state.agl_m),
+            int(state.on_ground), int(armed), mode, int(offboard_signal), int(crashed), event,
+        ))  # fmt: skip
         if len(self._pending) >= self._flush_every:
             self.flush()
 

@@ -119,24 +119,32 @@ def test_estimator_plain_floats_match_numpy(states):
     assert _same(model.error, error)
 
 
-def test_truth_row_is_repr_of_each_value(tmp_path, states):
+def test_truth_row_time_exact_and_values_to_nine_digits(tmp_path, states):
+    """time_s round-trips exactly (event windows compare against it); every other number is
+    printed to 9 significant digits; flags, mode and events follow."""
     rec = TruthRecorder(tmp_path / "truth.csv")
     cmd = InnerLoopCommand(thrust_norm=np.float64(0.61), roll_rad=-0.0, yaw_rate_radps=1)
+    rec.mark_event("mode:OFFBOARD")
     for st in states[:3]:
         rec.record(st, cmd, armed=True, mode="OFFBOARD", offboard_signal=True, crashed=False)
     rec.close()
     rows = (tmp_path / "truth.csv").read_text().splitlines()[1:]
-    for st, row in zip(states[:3], rows, strict=True):
+    for k, (st, row) in enumerate(zip(states[:3], rows, strict=True)):
         p, v, a = st.pos_ned_m, st.vel_ned_mps, st.accel_ned_mps2
         e, w, m = st.euler_rad, st.rates_frd_radps, st.motor_cmd_norm
         values = (
-            st.time_s, p[0], p[1], p[2], -p[2], v[0], v[1], v[2], a[0], a[1], a[2],
+            p[0], p[1], p[2], -p[2], v[0], v[1], v[2], a[0], a[1], a[2],
             e[0], e[1], e[2], w[0], w[1], w[2], cmd.thrust_norm, cmd.roll_rad, cmd.pitch_rad,
             cmd.yaw_rad, cmd.yaw_rate_radps, m[0], m[1], m[2], m[3],
             st.thrust_n, st.ground_effect_gain, st.agl_m,
         )  # fmt: skip
-        expected = ",".join([repr(float(x)) for x in values])
-        assert row.startswith(expected + f",{int(st.on_ground)},1,OFFBOARD,1,0,")
+        fields = row.split(",")
+        assert fields[0] == repr(float(st.time_s))
+        assert fields[1:29] == [f"{float(x):.9g}" for x in values]
+        for text, x in zip(fields[1:29], values, strict=True):
+            assert abs(float(text) - float(x)) <= 1e-8 * abs(float(x)) + 1e-300
+        event = "mode:OFFBOARD" if k == 0 else ""
+        assert fields[29:] == [str(int(st.on_ground)), "1", "OFFBOARD", "1", "0", event]
 
 
 def _read_csv_reference(path: Path) -> dict[str, np.ndarray]:
