@@ -72,3 +72,48 @@ def test_bump_repeats_while_the_delay_is_not_significant() -> None:
     assert policy.delay is not None and policy.delay.n_samples == 3 * 60
     learning_s = policy.primitive.config.schedule.learning_s
     assert learning_s == 100.0 - 2 * 60 / 36.0
+
+
+def _fly_smp_args(*extra: str):
+    import argparse
+
+    from controllers.policies.smp import add_arguments
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    return parser.parse_args(["--units", "20", *extra])
+
+
+def test_fly_smp_reservoir_flags_reach_both_reservoirs_and_the_saved_file(tmp_path) -> None:
+    from controllers.policies.smp import build
+
+    args = _fly_smp_args(
+        "--state-noise", "0.03", "--scaling", "paper", "--gain", "0.9", "--bias-scale", "0.7",
+        "--input-weight-scale", "0.5", "--feedback-scale", "0.02", "--connectivity", "0.2",
+        "--lateral", "smp", "--delay", "1", "--save", str(tmp_path / "p.npz"),
+    )  # fmt: skip
+    policy = build(args)
+    hover = policy.primitive.reservoir.config
+    expected = {
+        "state_noise": 0.03, "scaling": "paper", "gain": 0.9, "bias_scale": 0.7,
+        "input_scale": 0.5, "feedback_scale": 0.02, "connectivity": 0.2,
+    }  # fmt: skip
+    assert {k: getattr(hover, k) for k in expected} == expected
+    lateral = policy.lateral_primitive.reservoir.config
+    assert {k: getattr(lateral, k) for k in expected} == expected
+    # the paper's scaling: lambda = g / sqrt(pN), not g / measured radius
+    assert policy.primitive.reservoir.lam == 0.9 / np.sqrt(0.2 * 20)
+    policy.close()  # --save: the file carries the configuration, so --load flies the same
+    loaded = SmpPolicy(SmpConfig(load_path=str(tmp_path / "p.npz")))
+    assert loaded.primitive.reservoir.config == hover
+
+
+def test_fly_smp_rejects_a_bad_reservoir_value_before_flying() -> None:
+    import pytest
+
+    from controllers.policies.smp import build
+
+    with pytest.raises(SystemExit, match="state_noise must be >= 0"):
+        build(_fly_smp_args("--state-noise", "-0.1"))
+    with pytest.raises(SystemExit, match="connectivity must be in"):
+        build(_fly_smp_args("--connectivity", "0"))

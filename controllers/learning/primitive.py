@@ -13,6 +13,7 @@ readout W_out starts at zero, so before learning the command is the offset alone
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -155,6 +156,7 @@ def hover_config(
     input_scales: tuple[float, float, float] | None = None,
     tau: float = 0.1,
     eligibility_lags: tuple[int, ...] | None = None,
+    reservoir_options: Mapping[str, object] | None = None,
     **schedule: object,
 ) -> PrimitiveConfig:
     """The vertical-axis (hover) primitive: inputs (p [m], v [m/s], a [m/s^2], up positive),
@@ -170,9 +172,18 @@ def hover_config(
     ``annealed=True`` (our default, a deviation from the paper's constant eta, using the authors'
     code option): eta_t = eta_0 / (1 + t / 4000) -- the learner's integral-like tracking fades
     during learning so the frozen readout holds the setpoint by itself (test RMSE about halves).
+
+    ``reservoir_options``: further :class:`ReservoirConfig` fields (gain, scaling, state noise,
+    weight scales); unset ones keep that class's defaults.
     """
     return PrimitiveConfig(
-        reservoir=ReservoirConfig(n_units=n_units, n_inputs=3, n_outputs=1, tau=tau),
+        reservoir=ReservoirConfig(
+            n_units=n_units,
+            n_inputs=3,
+            n_outputs=1,
+            tau=tau,
+            **dict(reservoir_options or {}),  # type: ignore[arg-type]
+        ),
         hebbian=HebbianConfig(
             eta=(2e-4 * 100.0 / n_units) if eta is None else eta,
             exploration_sigma=0.15 if sigma is None else sigma,

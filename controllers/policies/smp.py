@@ -97,6 +97,21 @@ class SmpConfig:
     """Hover reservoir leak rate (a prior of the method): 0.02 = 1.4 s at 36 Hz. Crashes on the
     first climb fall with tau: 30 seeds in process, 10 fail at 0.08, 4 at 0.05, 1-2 at 0.02
     (docs/learning.md)."""
+    gain: float = ReservoirConfig.gain
+    """Reservoir g (both primitives; the defaults of this group are
+    :class:`ReservoirConfig`'s, which documents each)."""
+    scaling: str = ReservoirConfig.scaling
+    """``"spectral"`` (lambda = g / measured spectral radius) or ``"paper"`` (g / sqrt(pN))."""
+    connectivity: float = ReservoirConfig.connectivity
+    """p, probability of a recurrent connection."""
+    input_weight_scale: float = ReservoirConfig.input_scale
+    """Std of W_in ~ N(0, s) (``ReservoirConfig.input_scale``; not the input divisors above)."""
+    feedback_scale: float = ReservoirConfig.feedback_scale
+    """Half-width of W_f ~ U(-s, s), the efference copy of the readout."""
+    bias_scale: float = ReservoirConfig.bias_scale
+    """W_bias = s U(-1, 1)."""
+    state_noise: float = ReservoirConfig.state_noise
+    """Half-width of the uniform state noise (paper 0.1; authors' code 0.01-0.05)."""
     anneal_steps: float | None = None
     """Annealing time constant [steps]; ``None``: :func:`hover_config`'s default."""
     exploration_ramp_s: float = 150.0
@@ -129,6 +144,19 @@ class SmpConfig:
     lateral_tau: float = 0.05
     """Leak rate of the lateral primitive's reservoir (``scenarios/lateral_bootstrap.toml``)."""
     tilt_max_rad: float = 0.2
+
+
+    def __post_init__(self) -> None:
+        # the reservoir's own checks, so a bad value fails before any flight (ValueError)
+        ReservoirConfig(n_units=self.n_units, **self.reservoir_options())
+
+    def reservoir_options(self) -> dict[str, object]:
+        """The :class:`ReservoirConfig` fields this configuration sets (both primitives)."""
+        return {
+            "gain": self.gain, "scaling": self.scaling, "connectivity": self.connectivity,
+            "input_scale": self.input_weight_scale, "feedback_scale": self.feedback_scale,
+            "bias_scale": self.bias_scale, "state_noise": self.state_noise,
+        }  # fmt: skip
 
 
 class SmpPolicy:
@@ -215,6 +243,7 @@ class SmpPolicy:
             washout_steps=c.washout_steps, testing_s=c.testing_s,
             exploration_ramp_s=c.exploration_ramp_s,
             learning_s=c.learning_s if learning_s is None else learning_s,
+            reservoir_options=c.reservoir_options(),
         )  # fmt: skip
         return replace(cfg, output_max=(min(1.0, c.thrust_max),))
 
@@ -240,7 +269,8 @@ class SmpPolicy:
         c = self.cfg
         cfg = PrimitiveConfig(
             reservoir=ReservoirConfig(
-                n_units=c.n_units, n_inputs=6, n_outputs=2, tau=c.lateral_tau
+                n_units=c.n_units, n_inputs=6, n_outputs=2, tau=c.lateral_tau,
+                **c.reservoir_options(),  # type: ignore[arg-type]
             ),
             hebbian=HebbianConfig(
                 eta=_eta(c.lateral_eta, c.n_units, LATERAL_ETA_AT_100),
@@ -464,6 +494,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--lateral-sigma", type=float, default=d.lateral_sigma, metavar="RAD")
     g.add_argument("--lateral-eta", type=float, default=None)
     g.add_argument("--tau", type=float, default=d.tau, help="hover reservoir leak rate tau (prior)")
+    r = p.add_argument_group("reservoir (ReservoirConfig; both primitives)")
+    r.add_argument("--gain", type=float, default=d.gain, help="g, spectral radius / gain")
+    r.add_argument(
+        "--scaling",
+        choices=("spectral", "paper"),
+        default=d.scaling,
+        help="lambda = g / measured spectral radius (authors' code) or g / sqrt(pN) (paper)",
+    )
+    r.add_argument("--connectivity", type=float, default=d.connectivity, metavar="P")
+    r.add_argument(
+        "--input-weight-scale",
+        type=float,
+        default=d.input_weight_scale,
+        metavar="S",
+        help="W_in ~ N(0, S)",
+    )
+    r.add_argument("--feedback-scale", type=float, default=d.feedback_scale, metavar="S",
+                   help="W_f ~ U(-S, S)")  # fmt: skip
+    r.add_argument("--bias-scale", type=float, default=d.bias_scale, metavar="S",
+                   help="W_bias = S U(-1, 1)")  # fmt: skip
+    r.add_argument("--state-noise", type=float, default=d.state_noise, metavar="S",
+                   help="state noise U(-S, S) (paper 0.1; authors' code 0.01-0.05)")  # fmt: skip
     g.add_argument(
         "--anneal-steps",
         type=float,
@@ -522,8 +574,8 @@ def build(args: argparse.Namespace) -> SmpPolicy:
         stem = Path(log).with_suffix("")
         states = states or f"{stem}.states.npz"
         save = save or str(Path(log).parent / "primitive.npz")
-    return SmpPolicy(
-        SmpConfig(
+    try:
+        config = SmpConfig(
             alt_sp_m=args.setpoint_alt,
             n_units=args.units,
             seed=args.seed if args.seed is not None else int(os.environ.get("SITL_SEED", "0")),
@@ -547,8 +599,17 @@ def build(args: argparse.Namespace) -> SmpPolicy:
             thrust_max=getattr(args, "max_thrust", 1.0),
             load_path=args.load,
             save_path=save,
+            gain=args.gain,
+            scaling=args.scaling,
+            connectivity=args.connectivity,
+            input_weight_scale=args.input_weight_scale,
+            feedback_scale=args.feedback_scale,
+            bias_scale=args.bias_scale,
+            state_noise=args.state_noise,
         )
-    )
+    except ValueError as exc:
+        raise SystemExit(f"fly smp: {exc} (see fly smp --help)") from None
+    return SmpPolicy(config)
 
 
 ENTRY = register(
