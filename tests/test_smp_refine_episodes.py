@@ -51,3 +51,24 @@ def test_episode_cost_of_an_airborne_start_is_lower_than_from_the_ground(blank_p
     air = episode_cost(blank_primitive, theta, 5, 16.0, (), 15.0, handover_s=15.0)
     assert ground > 1.8
     assert air < 0.5
+
+
+def test_demonstration_fit_reproduces_part_of_the_pid_thrust(tmp_path):
+    """smp_demo_fit: the PID flies, a fresh fly smp reservoir beside it; the ridge
+    readout explains a real share of the PID's thrust (a shuffled target explains none), and the
+    saved file carries it."""
+    from smp_demo_fit import _fresh_primitive, demonstration, fit_readout
+
+    # state noise 0.02: at the default 0.1 the noise in r hides most of a 20-unit fit
+    fresh = _fresh_primitive(20, 0, ["state_noise=0.02"], tmp_path / "fresh.npz")
+    states, thrust = demonstration(fresh, 7, 120.0)
+    assert states.shape == (len(thrust), 20) and len(thrust) > 3500
+    w, r2 = fit_readout(states, thrust, 0.6, 1e-2)
+    _, r2_shuffled = fit_readout(states, np.random.default_rng(0).permutation(thrust), 0.6, 1e-2)
+    assert 0.2 < r2 <= 1.0
+    assert r2_shuffled < 0.05
+    policy = SmpPolicy(SmpConfig(load_path=str(fresh)))
+    policy.primitive.set_params(w)
+    saved = policy.primitive.save(tmp_path / "fitted.npz")
+    loaded = SmpPolicy(SmpConfig(load_path=str(saved)))
+    assert np.array_equal(loaded.primitive.get_params(), w)
