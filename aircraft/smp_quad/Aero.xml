@@ -21,4 +21,8 @@
       </product>
     </function>
   </axis>
+  <!-- No aerodynamic moments. The empty axis only declares the moment frame (body, JSBSim's
+       default), so that JSBSim does not print its "set by default" notice on stdout, where it
+       broke the JSON output of the benchmarks. -->
+  <axis name="ROLL"/>
 </aerodynamics>
