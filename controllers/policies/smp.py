@@ -24,6 +24,7 @@ import os
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -145,6 +146,12 @@ class SmpConfig:
     """Leak rate of the lateral primitive's reservoir (``scenarios/lateral_bootstrap.toml``)."""
     tilt_max_rad: float = 0.2
 
+    #: the reservoir settings: SmpConfig field -> :class:`ReservoirConfig` field
+    RESERVOIR_FIELDS: ClassVar[dict[str, str]] = {
+        "gain": "gain", "scaling": "scaling", "connectivity": "connectivity",
+        "input_weight_scale": "input_scale", "feedback_scale": "feedback_scale",
+        "bias_scale": "bias_scale", "state_noise": "state_noise",
+    }  # fmt: skip
 
     def __post_init__(self) -> None:
         # the reservoir's own checks, so a bad value fails before any flight (ValueError)
@@ -152,11 +159,7 @@ class SmpConfig:
 
     def reservoir_options(self) -> dict[str, object]:
         """The :class:`ReservoirConfig` fields this configuration sets (both primitives)."""
-        return {
-            "gain": self.gain, "scaling": self.scaling, "connectivity": self.connectivity,
-            "input_scale": self.input_weight_scale, "feedback_scale": self.feedback_scale,
-            "bias_scale": self.bias_scale, "state_noise": self.state_noise,
-        }  # fmt: skip
+        return {res: getattr(self, own) for own, res in self.RESERVOIR_FIELDS.items()}
 
 
 class SmpPolicy:
@@ -269,7 +272,10 @@ class SmpPolicy:
         c = self.cfg
         cfg = PrimitiveConfig(
             reservoir=ReservoirConfig(
-                n_units=c.n_units, n_inputs=6, n_outputs=2, tau=c.lateral_tau,
+                n_units=c.n_units,
+                n_inputs=6,
+                n_outputs=2,
+                tau=c.lateral_tau,
                 **c.reservoir_options(),  # type: ignore[arg-type]
             ),
             hebbian=HebbianConfig(
@@ -393,9 +399,7 @@ class SmpPolicy:
         r = self.recorded_states()
         path = Path(path)
         # float32 states hardly compress (-11 %) and compressing cost ~0.1 s at the end of a run
-        np.savez(
-            path, r=r, t_s=rows[:, 0], phase=rows[:, 1], agl_m=rows[:, 2], thrust=rows[:, 3]
-        )
+        np.savez(path, r=r, t_s=rows[:, 0], phase=rows[:, 1], agl_m=rows[:, 2], thrust=rows[:, 3])
         return path
 
 
@@ -408,6 +412,17 @@ def _norm(w: np.ndarray) -> float:
 
 def _say(text: str) -> None:
     print(f"fly smp: {text}", file=sys.stderr, flush=True)
+
+
+#: the numeric reservoir flags: (SmpConfig field, metavar, help); ``--scaling`` is the other
+_RESERVOIR_NUMBER_FLAGS = (
+    ("gain", "G", "g, spectral radius / gain"),
+    ("connectivity", "P", "probability of a recurrent connection"),
+    ("input_weight_scale", "S", "W_in ~ N(0, S)"),
+    ("feedback_scale", "S", "W_f ~ U(-S, S)"),
+    ("bias_scale", "S", "W_bias = S U(-1, 1)"),
+    ("state_noise", "S", "state noise U(-S, S) (paper 0.1; authors' code 0.01-0.05)"),
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -495,27 +510,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--lateral-eta", type=float, default=None)
     g.add_argument("--tau", type=float, default=d.tau, help="hover reservoir leak rate tau (prior)")
     r = p.add_argument_group("reservoir (ReservoirConfig; both primitives)")
-    r.add_argument("--gain", type=float, default=d.gain, help="g, spectral radius / gain")
     r.add_argument(
         "--scaling",
         choices=("spectral", "paper"),
         default=d.scaling,
         help="lambda = g / measured spectral radius (authors' code) or g / sqrt(pN) (paper)",
     )
-    r.add_argument("--connectivity", type=float, default=d.connectivity, metavar="P")
-    r.add_argument(
-        "--input-weight-scale",
-        type=float,
-        default=d.input_weight_scale,
-        metavar="S",
-        help="W_in ~ N(0, S)",
-    )
-    r.add_argument("--feedback-scale", type=float, default=d.feedback_scale, metavar="S",
-                   help="W_f ~ U(-S, S)")  # fmt: skip
-    r.add_argument("--bias-scale", type=float, default=d.bias_scale, metavar="S",
-                   help="W_bias = S U(-1, 1)")  # fmt: skip
-    r.add_argument("--state-noise", type=float, default=d.state_noise, metavar="S",
-                   help="state noise U(-S, S) (paper 0.1; authors' code 0.01-0.05)")  # fmt: skip
+    for field, metavar, text in _RESERVOIR_NUMBER_FLAGS:
+        r.add_argument(
+            "--" + field.replace("_", "-"), type=float, default=getattr(d, field),
+            metavar=metavar, help=text,
+        )  # fmt: skip
     g.add_argument(
         "--anneal-steps",
         type=float,
@@ -599,13 +604,7 @@ def build(args: argparse.Namespace) -> SmpPolicy:
             thrust_max=getattr(args, "max_thrust", 1.0),
             load_path=args.load,
             save_path=save,
-            gain=args.gain,
-            scaling=args.scaling,
-            connectivity=args.connectivity,
-            input_weight_scale=args.input_weight_scale,
-            feedback_scale=args.feedback_scale,
-            bias_scale=args.bias_scale,
-            state_noise=args.state_noise,
+            **{field: getattr(args, field) for field in SmpConfig.RESERVOIR_FIELDS},
         )
     except ValueError as exc:
         raise SystemExit(f"fly smp: {exc} (see fly smp --help)") from None
