@@ -376,8 +376,8 @@ def launch(
                     pending.append((e.end_s, "end", e))
         pending.sort(key=lambda x: x[0])
         controller_event_exit = False
-        controller_exit_noted = False
-        controller_exit_s = 0.0  # the runner's sim time when it saw the controller exit
+        # the runner's sim time when it saw the controller exit (None: still running)
+        controller_exit_s: float | None = None
         # a controller that gives up after the vehicle cut the link (link_outage) does what a
         # controller should: its exit is expected, not a process failure
         link_cut_s = min(
@@ -405,16 +405,15 @@ def launch(
                     controller_event_exit |= _fire(ev, phase, cproc, t_s, result)
                 if on_progress is not None:
                     on_progress(t_s, handles)
-            if cproc.poll() is not None and not controller_exit_noted:
+            if controller_exit_s is None and cproc.poll() is not None:
                 # classified once the vehicle is done too (_classify_controller_exit): an exit
                 # at the vehicle's end (POWEROFF heard) is not a death mid-run
-                controller_exit_noted = True
                 ctl.returncode = cproc.returncode
                 controller_exit_s = result.sim_time_s
             if vproc.poll() is not None and progress_q.empty():
                 break
             if (
-                controller_exit_noted
+                controller_exit_s is not None
                 and time.perf_counter() - last_progress_wall > stall_wall_s
                 and vproc.poll() is None
             ):
@@ -458,7 +457,7 @@ def launch(
             if last in ("SIGTERM", "SIGKILL"):
                 ctl.note = f"did not exit on SIGINT within {stop_grace_s:g} s; needed {last}"
         else:
-            if not controller_exit_noted:
+            if controller_exit_s is None:
                 ctl.returncode = cproc.returncode
                 controller_exit_s = result.sim_time_s
             _classify_controller_exit(
