@@ -21,14 +21,13 @@ import json
 import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from smp_inprocess import fly
+from smp_inprocess import apply_sets, fly
 from smp_refine import test_rmse
 
 from controllers.learning.regression import ridge_fit
@@ -69,11 +68,7 @@ def fit_readout(
 
 
 def _fresh_primitive(units: int, seed: int, sets: list[str], path: Path) -> Path:
-    cfg = SmpConfig(n_units=units, seed=seed, delay_steps=1)
-    for item in sets:
-        k, v = item.split("=", 1)
-        cur = getattr(cfg, k)
-        cfg = replace(cfg, **{k: type(cur)(v) if cur is not None else float(v)})
+    cfg = apply_sets(SmpConfig(n_units=units, seed=seed, delay_steps=1), sets)
     policy = SmpPolicy(cfg)  # delay given: the primitive exists at once, W_out = 0
     return policy.primitive.save(path)
 

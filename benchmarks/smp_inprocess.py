@@ -149,6 +149,21 @@ def _seeds(text: str) -> list[int]:
     return [int(s) for s in text.split(",")]
 
 
+def apply_sets(cfg: SmpConfig, items: list[str]) -> SmpConfig:
+    """``--set FIELD=VALUE`` overrides of an SmpConfig: ``a:b:c`` is a tuple of floats, else
+    the value takes the field's current type (float when it is ``None``)."""
+    for item in items:
+        k, v = item.split("=", 1)
+        cur = getattr(cfg, k)
+        val = (
+            tuple(float(x) for x in v.split(":"))
+            if ":" in v
+            else (type(cur)(v) if cur is not None else float(v))
+        )
+        cfg = replace(cfg, **{k: val})
+    return cfg
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default="0-3")
@@ -161,16 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="SmpConfig field override (repeatable)")  # fmt: skip
     a = p.parse_args(argv)
-    cfg = SmpConfig(n_units=a.units, delay_steps=None, learning_s=a.learn_s)
-    for item in a.set:
-        k, v = item.split("=", 1)
-        cur = getattr(cfg, k)
-        val = (
-            tuple(float(x) for x in v.split(":"))
-            if ":" in v
-            else (type(cur)(v) if cur is not None else float(v))
-        )
-        cfg = replace(cfg, **{k: val})
+    cfg = apply_sets(SmpConfig(n_units=a.units, delay_steps=None, learning_s=a.learn_s), a.set)
     test_from = 0.2 + 5 + 8.33 + a.learn_s
     jobs = [(cfg, s, a.duration, test_from, a.rmse_max, a.noise_free) for s in _seeds(a.seeds)]
     with ProcessPoolExecutor(a.workers) as ex:

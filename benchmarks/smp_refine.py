@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         default=0.0,
         metavar="T_S",
         help="episodes start in a PID hover and the primitive takes over at T_S (0: from the "
-        "ground); the held-out test is always the paper-style one from the ground",
+        "ground); the held-out test is then flown both from the ground and handed over",
     )
     p.add_argument(
         "--seeds-per-candidate",
@@ -125,7 +125,6 @@ def main(argv: list[str] | None = None) -> int:
         else ((a.halt_at, 2.0),)
     )
     sigma0 = a.sigma0 * (float(np.sqrt(np.mean(theta0**2))) or 1e-3)
-
     rng = np.random.default_rng(a.seed)
     if a.method == "pibb":
         opt = PiBB(theta0, PiBBConfig(population=a.population, sigma0=sigma0), rng)
