@@ -4,6 +4,7 @@ to the 100-run study.
     python benchmarks/bench_study.py [--scenario scenarios/hover_bootstrap.toml] [--runs 2]
                                      [--workers 2] [--out /tmp/bench_study]
                                      [--lockstep-spin auto|default|WALL_S] [--no-pin-cpus]
+                                     [--tlog]
 
 Prints wall time per run, the real-time factor, the sweep's wall time and the projection
 ``100 / workers x wall per run`` (which assumes the machine is otherwise idle).
@@ -38,6 +39,9 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="workers not pinned to one CPU each (`sitl sweep --no-pin-cpus`), for an A/B",
     )
+    p.add_argument(
+        "--tlog", action="store_true", help="runs record vehicle.tlog (`sitl sweep --tlog`)"
+    )
     a = p.parse_args(argv)
     seeds = list(range(a.seed0, a.seed0 + a.runs))
     spin = {"auto": "auto", "default": None}.get(a.lockstep_spin)
@@ -45,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         spin = float(a.lockstep_spin)
     results, wall = run_sweep(
         a.scenario, seeds, a.out, workers=a.workers, progress=False, lockstep_spin_wall_s=spin,
-        pin_cpus=not a.no_pin_cpus,
+        pin_cpus=not a.no_pin_cpus, tlog=a.tlog,
     )  # fmt: skip
     per_run = [r["wall_time_s"] for r in results if r.get("wall_time_s")]
     sims = [r["sim_time_s"] for r in results if r.get("sim_time_s")]
@@ -56,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         "workers": a.workers,
         "lockstep_spin": a.lockstep_spin,
         "pin_cpus": not a.no_pin_cpus,
+        "tlog": a.tlog,
         "sweep_wall_s": wall,
         "wall_per_run_s": per_run,
         "realtime_factor": (sum(sims) / sum(per_run)) if sims else None,

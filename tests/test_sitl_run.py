@@ -20,7 +20,13 @@ from pathlib import Path
 import pytest
 
 from harness.runner.cli import run_command
-from harness.runner.launcher import RunPaths, controller_argv, free_udp_port, vehicle_argv
+from harness.runner.launcher import (
+    RunPaths,
+    VehicleOptions,
+    controller_argv,
+    free_udp_port,
+    vehicle_argv,
+)
 from harness.scenario import load_scenario, loads_scenario
 from harness.scenario.metrics import read_csv_columns
 
@@ -420,3 +426,23 @@ def test_command_lines(tmp_path):
     ctl = controller_argv(rt, 1, paths)
     assert ctl[-2:] == ["--setpoint-schedule", str(tmp_path / "setpoints.json")]
     assert free_udp_port() > 0
+
+
+def test_vehicle_options_reach_the_command_line(tmp_path):
+    s = load_scenario(ROOT / "scenarios" / "pid_hover.toml")
+    paths = RunPaths(tmp_path)
+    default = vehicle_argv(s, 14999, paths, seed=7)
+    assert "--lockstep-spin" not in default and "--tlog" in default
+    veh = vehicle_argv(
+        s, 14999, paths, seed=7, options=VehicleOptions(lockstep_spin_wall_s=0.0, tlog=False)
+    )
+    assert "--tlog" not in veh and veh[veh.index("--lockstep-spin") + 1] == "0"
+    # everything else is the same command
+    i = veh.index("--lockstep-spin")
+    assert [a for a in default if a not in ("--tlog", str(paths.tlog))] == veh[:i] + veh[i + 2 :]
+
+
+@pytest.mark.parametrize("spin", [-0.001, float("nan"), float("inf"), "2ms"])
+def test_vehicle_options_reject_a_bad_spin(spin):
+    with pytest.raises(ValueError, match="lockstep_spin_wall_s must be a finite number >= 0"):
+        VehicleOptions(lockstep_spin_wall_s=spin)

@@ -59,6 +59,8 @@ def test_tiny_sweep_writes_sweep_json_and_figures(tmp_path):
         assert r["test_window_s"] == [4.0, 6.0] and r["test_rmse_m"] is not None
         assert (out / f"seed-{r['seed']:04d}" / "summary.json").exists()
         assert (out / f"seed-{r['seed']:04d}" / "controller.states.npz").exists()
+        # a sweep leaves the tlogs out (sitl sweep --tlog keeps them)
+        assert not (out / f"seed-{r['seed']:04d}" / "vehicle.tlog").exists()
     assert "fig5_runs.png" in doc["figures"] and (out / "fig5_runs.png").exists()
     assert "fig2_learning.png" in doc["figures"]
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import queue
 import re
@@ -115,6 +116,27 @@ class LaunchResult:
         return not self.failures
 
 
+@dataclass(frozen=True)
+class VehicleOptions:
+    """How the runner starts ``sitl vehicle`` beyond what the scenario says: a caller's choices
+    that change neither the physics nor the protocol (``sitl sweep`` sets them per machine).
+
+    ``lockstep_spin_wall_s``: the vehicle's ``--lockstep-spin`` [s of wall time] (``None``: its
+    own default). ``tlog``: record ``vehicle.tlog`` (every MAVLink frame in and out); a sweep
+    leaves it out, since any of its runs is reproduced bit for bit by ``sitl run --seed N``.
+    """
+
+    lockstep_spin_wall_s: float | None = None
+    tlog: bool = True
+
+    def __post_init__(self) -> None:
+        spin = self.lockstep_spin_wall_s
+        if spin is not None and not (isinstance(spin, int | float) and 0.0 <= spin < math.inf):
+            raise ValueError(
+                f"lockstep_spin_wall_s must be a finite number >= 0 or None, got {spin!r}"
+            )
+
+
 class LaunchError(Exception):
     """The run could not be started (e.g. the controller never bound its port)."""
 
@@ -160,12 +182,12 @@ def vehicle_argv(
     seed: int,
     python: str = sys.executable,
     prefix: list[str] | None = None,
-    lockstep_spin_wall_s: float | None = None,
+    options: VehicleOptions | None = None,
 ) -> list[str]:
-    """``sitl vehicle`` with the scenario's settings (``prefix`` replaces ``python -m harness.cli
-    vehicle``, for tests with a stand-in vehicle; ``lockstep_spin_wall_s``: ``--lockstep-spin``,
-    ``None`` = the vehicle's default)."""
+    """``sitl vehicle`` with the scenario's settings and the runner's ``options`` (``prefix``
+    replaces ``python -m harness.cli vehicle``, for tests with a stand-in vehicle)."""
     v = scenario.vehicle
+    options = options or VehicleOptions()
     cmd = [
         *(prefix or [python, "-m", "harness.cli", "vehicle"]),
         "--aircraft", v.aircraft,
@@ -176,15 +198,15 @@ def vehicle_argv(
         "--mavlink", f"udpout://127.0.0.1:{port}",
         "--duration", f"{scenario.duration_s:g}",
         "--truth-csv", str(paths.truth_csv),
-        "--tlog", str(paths.tlog),
+        *(("--tlog", str(paths.tlog)) if options.tlog else ()),
         "--progress",
     ]  # fmt: skip
     if v.clock == "lockstep":
         # hold tick 0 for the controller (deterministic from the start); free-running phases
         # (controller lost) as fast as possible
         cmd += ["--lockstep-start", "wait", "--speed", "0"]
-        if lockstep_spin_wall_s is not None:
-            cmd += ["--lockstep-spin", f"{lockstep_spin_wall_s:g}"]
+        if options.lockstep_spin_wall_s is not None:
+            cmd += ["--lockstep-spin", f"{options.lockstep_spin_wall_s:g}"]
     else:
         cmd += ["--speed", f"{v.speed:g}"]
     if v.noise_free:
@@ -283,7 +305,7 @@ def launch(
     stop_grace_s: float = 1.0,
     vehicle_prefix: list[str] | None = None,
     stall_wall_s: float = 10.0,
-    lockstep_spin_wall_s: float | None = None,
+    vehicle_options: VehicleOptions | None = None,
     controller_exit_grace_s: float = 2.0,
 ) -> LaunchResult:
     """Run both processes to completion; never raises for process failures (see ``failures``).
@@ -291,7 +313,7 @@ def launch(
     After the vehicle's normal end the controller has ``controller_exit_grace_s`` of wall time to
     exit by itself (``fly`` does on the vehicle's POWEROFF heartbeat) before SIGINT.
 
-    ``lockstep_spin_wall_s``: the vehicle's ``--lockstep-spin`` (``None``: its default).
+    ``vehicle_options``: :class:`VehicleOptions` (``None``: the defaults).
     """
     paths.out_dir.mkdir(parents=True, exist_ok=True)
     if scenario.controller.schedule_flag:
@@ -305,7 +327,7 @@ def launch(
     ctl = ProcessOutcome("controller", controller_argv(scenario, port, paths, python))
     veh = ProcessOutcome(
         "vehicle",
-        vehicle_argv(scenario, port, paths, seed, python, vehicle_prefix, lockstep_spin_wall_s),
+        vehicle_argv(scenario, port, paths, seed, python, vehicle_prefix, vehicle_options),
     )
     add_camera_stream(scenario, ctl.argv, veh.argv, avoid_port=port)
     result = LaunchResult(ctl, veh, port)

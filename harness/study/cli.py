@@ -24,6 +24,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any, Literal
 
+from harness.runner.launcher import VehicleOptions
 from harness.study.aggregate import RunResult, aggregate, format_report
 from harness.study.runner import read_truth, run_seed, setpoint_alt_m
 
@@ -71,6 +72,12 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=None, metavar="WALL_S", help="per run")
     p.add_argument("--no-figures", action="store_true", help="skip the fig*.png")
     p.add_argument("--run-plots", action="store_true", help="also each run's plots/*.png")
+    p.add_argument(
+        "--tlog",
+        action="store_true",
+        help="also each run's vehicle.tlog (~9 MB a run; `sitl run SCENARIO --seed N` repeats "
+        "any run bit for bit, tlog included)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--no-pin-cpus",
@@ -178,12 +185,15 @@ def run_sweep(
     setpoint_m: float | None = None,
     lockstep_spin_wall_s: float | Literal["auto"] | None = "auto",
     pin_cpus: bool = True,
+    tlog: bool = False,
 ) -> tuple[list[dict], float]:
     """Run every seed; returns (per-run results sorted by seed, wall time). ``setpoint_m``
     (:func:`setpoint_alt_m`) is read from the scenario if not given. ``lockstep_spin_wall_s``:
     the vehicles' ``--lockstep-spin`` (``"auto"``: :func:`lockstep_spin_for` for local runs,
     ``None``: the vehicle's default). ``pin_cpus``: local workers pinned to one CPU each where
-    :func:`pin_cpus_for` says so."""
+    :func:`pin_cpus_for` says so. ``tlog``: each run also records its ``vehicle.tlog`` (off:
+    ~9 MB and ~2 % of a hover_bootstrap run's CPU each; ``sitl run --seed N`` repeats any run
+    bit for bit, with its tlog)."""
     t0 = time.perf_counter()
     if setpoint_m is None:
         from harness.scenario.schema import load_scenario
@@ -202,9 +212,10 @@ def run_sweep(
             bar.update(1)
 
     def run_args(spin_s: float | None) -> list[tuple]:
+        vehicle = VehicleOptions(lockstep_spin_wall_s=spin_s, tlog=tlog)
         return [
             (str(scenario.resolve()), s, str(out.resolve()), timeout_s, run_plots, setpoint_m,
-             spin_s)
+             vehicle)
             for s in seeds
         ]  # fmt: skip
 
@@ -262,6 +273,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             args.scenario, seeds, out, workers=args.workers, scheduler=args.scheduler,
             timeout_s=args.timeout, run_plots=args.run_plots, progress=not args.no_progress,
             setpoint_m=setpoint, pin_cpus=not getattr(args, "no_pin_cpus", False),
+            tlog=getattr(args, "tlog", False),
         )  # fmt: skip
     figures: list[str] = []
     if not args.no_figures:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.runner.launcher import VehicleOptions
 from harness.runner.recording import Evaluation
 from harness.scenario.metrics import read_csv_columns
 from harness.scenario.schema import Scenario
@@ -62,11 +63,11 @@ def run_seed(
     timeout_s: float | None = None,
     plots: bool = False,
     setpoint_m: float | None = None,
-    lockstep_spin_wall_s: float | None = None,
+    vehicle_options: VehicleOptions | None = None,
 ) -> dict:
     """Run ``scenario`` with ``seed`` into ``out/seed-NNNN``; returns ``RunResult.to_json()``
     (``setpoint_m``: :func:`setpoint_alt_m` of the scenario, for the failure classification;
-    ``lockstep_spin_wall_s``: the vehicle's ``--lockstep-spin``, ``None`` = its default)."""
+    ``vehicle_options``: how the runner starts the vehicle, ``None`` = ``sitl run``'s way)."""
     from harness.runner.cli import run_command
 
     d = run_dir(Path(out), seed)
@@ -86,7 +87,7 @@ def run_seed(
             code = run_command(
                 args,
                 on_evaluation=evaluations.append,
-                lockstep_spin_wall_s=lockstep_spin_wall_s,
+                vehicle_options=vehicle_options,
             )
         except Exception as exc:  # a broken run must not take the sweep down
             print(f"sitl sweep: run failed: {exc!r}")
