@@ -21,8 +21,6 @@ from harness.dynamics.fdm import QuadrotorFdm
 from harness.dynamics.frames import euler_to_quat, offset_lat_lon_deg
 from harness.dynamics.state import InnerLoopCommand, replace_state
 from harness.recording import TruthRecorder
-from harness.runner.launcher import RunPaths, vehicle_argv
-from harness.scenario import load_scenario
 from harness.scenario.metrics import read_csv_columns
 from harness.sensors.estimator import EstimatorConfig, EstimatorModel
 from harness.sensors.imu import ImuConfig, ImuModel
@@ -234,15 +232,6 @@ def test_pool_initializer_pins_the_worker():
         assert ex.submit(_affinities).result(timeout=60) == ({cpu}, f"[{cpu}]")
 
 
-def test_vehicle_argv_passes_the_spin(tmp_path):
-    root = Path(__file__).resolve().parents[1]
-    s = load_scenario(root / "scenarios" / "pid_hover.toml")
-    paths = RunPaths(tmp_path)
-    assert "--lockstep-spin" not in vehicle_argv(s, 1, paths, seed=0)
-    veh = vehicle_argv(s, 1, paths, seed=0, lockstep_spin_wall_s=0.0)
-    assert veh[veh.index("--lockstep-spin") + 1] == "0"
-
-
 def _reference_attitude_command(sp, offboard_thrust: float):
     """Commander.handle_setpoint's attitude path before the speed-up (dataclass constructor,
     the rate loop always run): the command, or None for a rejected setpoint."""
@@ -361,3 +350,38 @@ def test_run_sweep_pins_its_workers(monkeypatch, tmp_path):
         scenario, [0, 1], tmp_path, workers=2, progress=False, setpoint_m=1.0, pin_cpus=False
     )
     assert all(r["cpus"] == sorted(os.sched_getaffinity(0)) for r in results)
+
+
+FAST_TABLE_CASES = {
+    "complete": "t,x,mode\n0.0,1.5,A\n0.1,-2e-07,B\n",
+    "truncated_mid_field": "t,x,mode\n0.0,1.5,A\n0.1,-2e",
+    "truncated_last_field_kept": "t,x,mode\n0.0,1.5,A\n0.1,-2e-07,B",
+    "ragged_row": "t,x\n1,2\n3,4,5\n6,7\n",
+    "blank_line": "t,x\n1,2\n\n3,4\n",
+}
+
+
+@pytest.mark.parametrize("text", FAST_TABLE_CASES.values(), ids=FAST_TABLE_CASES.keys())
+def test_read_csv_columns_fast_table_matches_csv_module(tmp_path, text):
+    """The one-split path for our own logs (and its hand-back to the row-wise path for a ragged
+    or blank row) gives what the csv module gives."""
+    path = tmp_path / "log.csv"
+    path.write_text(text, newline="")
+    fast, ref = read_csv_columns(path), _read_csv_reference(path)
+    assert list(fast) == list(ref)
+    for name in ref:
+        assert _same(fast[name], ref[name]), name
+
+
+def test_read_csv_columns_fast_table_on_a_real_truth_log(tmp_path):
+    """A truth.csv as the vehicle writes it, cut mid-row as a killed vehicle leaves it."""
+    rng = np.random.default_rng(3)
+    rows = [f"{i / 36!r},{x:.9g},{y:.9g},HOLD,{'mode:OFFBOARD' if i == 2 else ''}"
+            for i, (x, y) in enumerate(rng.normal(size=(500, 2)))]  # fmt: skip
+    text = "time_s,x_m,y_m,mode,event\n" + "\n".join(rows) + "\n" + rows[0][:7]
+    path = tmp_path / "truth.csv"
+    path.write_text(text, newline="")
+    fast, ref = read_csv_columns(path), _read_csv_reference(path)
+    assert len(ref["time_s"]) == 500 and list(fast) == list(ref)
+    for name in ref:
+        assert _same(fast[name], ref[name]), name

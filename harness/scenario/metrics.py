@@ -20,6 +20,7 @@ import io
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import repeat
 from pathlib import Path
 from typing import Any
 
@@ -203,12 +204,40 @@ def read_csv_columns(path: Path) -> Mapping[str, np.ndarray]:
     """
     with open(path, newline="") as fh:
         text = fh.read()
+    table = _split_table(text)
+    if table is not None:
+        return table
     rows = _split_rows(text)
     if not rows:
         return {}
     header = [h.strip() for h in rows[0]]
     width = len(header)
     return CsvColumns(header, [r for r in rows[1:] if len(r) == width])
+
+
+def _split_table(text: str) -> CsvColumns | None:
+    """The fast path of :func:`read_csv_columns` for a log as we write it: two or more columns,
+    no quotes, ``\\n`` line ends, no blank line, every row as wide as the header (a last line
+    cut off mid-row is dropped, as there). One ``split`` of the whole text, a column is then a
+    slice: half the time of splitting row by row. ``None`` for anything else (the general path
+    reads it)."""
+    if not text or '"' in text or "\0" in text or "\r" in text:
+        return None
+    lines = text.split("\n")
+    header = [h.strip() for h in lines[0].split(",")]
+    body = lines[1:]
+    if body and body[-1] == "":
+        body.pop()  # the final newline
+    commas = len(header) - 1
+    if commas < 1:
+        return None  # a blank line is then a row of one empty field: the general path drops it
+    if body and body[-1].count(",") != commas:
+        body.pop()  # a truncated last line
+    counts = list(map(str.count, body, repeat(",", len(body))))
+    if counts.count(commas) != len(counts):
+        return None
+    flat = ",".join(body).split(",") if body else []
+    return CsvColumns(header, flat=flat)
 
 
 def _split_rows(text: str) -> list[list[str]]:
@@ -232,19 +261,44 @@ class CsvColumns(Mapping[str, np.ndarray]):
 
     Conversion (:func:`_column_array`) is the same as converting every column up front; a
     duplicate column name means the last such column, as in a dict built column by column.
+    The table is either ``rows`` (lists of fields) or ``flat``: all fields row after row, every
+    row as wide as the header. ``name in columns`` converts nothing.
     """
 
-    def __init__(self, header: Sequence[str], rows: list[list[str]]) -> None:
+    def __init__(
+        self,
+        header: Sequence[str],
+        rows: list[list[str]] | None = None,
+        *,
+        flat: list[str] | None = None,
+    ) -> None:
+        if (rows is None) == (flat is None):
+            raise ValueError("CsvColumns needs either rows or flat")
         self._index = {name: j for j, name in enumerate(header)}
+        self._width = len(header)
         self._rows = rows
+        self._flat = flat
         self._arrays: dict[str, np.ndarray] = {}
+
+    @property
+    def n_rows(self) -> int:
+        if self._rows is not None:
+            return len(self._rows)
+        return len(self._flat or ()) // max(self._width, 1)
+
+    def _raw(self, j: int) -> list[str]:
+        if self._flat is not None:
+            return self._flat[j :: self._width]
+        return [r[j] for r in self._rows or ()]
 
     def __getitem__(self, name: str) -> np.ndarray:
         arr = self._arrays.get(name)
         if arr is None:
-            j = self._index[name]
-            arr = self._arrays[name] = _column_array([r[j] for r in self._rows])
+            arr = self._arrays[name] = _column_array(self._raw(self._index[name]))
         return arr
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._index
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._index)
@@ -253,7 +307,7 @@ class CsvColumns(Mapping[str, np.ndarray]):
         return len(self._index)
 
     def __repr__(self) -> str:
-        return f"CsvColumns({list(self._index)}, {len(self._rows)} rows)"
+        return f"CsvColumns({list(self._index)}, {self.n_rows} rows)"
 
 
 def _column_array(raw: list[str]) -> np.ndarray:
