@@ -8,7 +8,8 @@ halted for 2 s at ``--halt-at`` (the vehicle holds the last command); cost = alt
 
     python benchmarks/smp_refine.py RUN_DIR/primitive.npz [--method pibb|cma] [--updates 8]
         [--population 8] [--episode-s 30] [--halts T:D,...] [--seeds-per-candidate M]
-        [--workers W] [--handover T_S] [--eval-seeds 100-103] [--out refined.npz]
+        [--train-seeds fresh|fixed] [--subspace bias,alt,vel] [--workers W] [--handover T_S]
+        [--eval-seeds 100-103] [--out refined.npz]
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from smp_inprocess import fly
 
 from controllers.learning.config import CmaConfig, PiBBConfig
-from controllers.learning.policy_search import DiagonalCma, PiBB
+from controllers.learning.policy_search import DiagonalCma, PiBB, ReadoutSubspace
 from controllers.policies.pid import PidConfig, PidPolicy
 from controllers.policies.smp import SmpConfig, SmpPolicy
 
@@ -56,6 +57,40 @@ def episode_cost(
     t, agl = run["t"], run["agl"]
     m = (t >= cost_from_s) & (t > 0)
     return float(np.sqrt(np.mean((agl[m] - cfg.alt_sp_m) ** 2)))
+
+
+#: thrust change per unit of each subspace coordinate (``--subspace``): at the mean state, per
+#: metre of altitude error, per m/s of climb rate
+SUBSPACE_SCALES = {"bias": 0.0003, "alt": 0.02, "vel": 0.01}
+
+
+def subspace_from_flight(
+    primitive: Path,
+    theta0: np.ndarray,
+    names: list[str],
+    seed: int,
+    duration_s: float,
+    halts,
+    from_s: float,
+    handover_s: float = 0.0,
+) -> ReadoutSubspace:
+    """:meth:`ReadoutSubspace.from_states` on the states of one episode flown with ``theta0``
+    (from ``from_s``): ``alt`` decodes the altitude error setpoint - agl [m], ``vel`` the climb
+    rate [m/s] (from agl, 1/36 s differences)."""
+    cfg = SmpConfig(load_path=str(primitive), seed=seed, states_path="(memory)", states_every=1)
+    policy = SmpPolicy(cfg)
+    policy.primitive.set_params(theta0)
+    pilot = PidPolicy(PidConfig(alt_sp_m=cfg.alt_sp_m)) if handover_s > 0 else None
+    run = fly(
+        cfg, seed, duration_s, policy=policy, pauses=halts, pilot=pilot, handover_s=handover_s
+    )
+    r = policy.recorded_states().astype(float)
+    valid = run["t"] > 0
+    t, agl = run["t"][valid][-len(r) :], run["agl"][valid][-len(r) :]
+    keep = t >= from_s
+    targets = {"alt": cfg.alt_sp_m - agl[keep], "vel": np.gradient(agl, 1.0 / 36.0)[keep]}
+    scales = {name: SUBSPACE_SCALES[name] for name in names}
+    return ReadoutSubspace.from_states(theta0, r[keep], targets, scales)
 
 
 def _episode_job(args: tuple) -> float:
@@ -111,6 +146,23 @@ def main(argv: list[str] | None = None) -> int:
         metavar="M",
         help="cost = mean over M episode seeds (the same M for every candidate of an update)",
     )
+    p.add_argument(
+        "--train-seeds",
+        choices=("fresh", "fixed"),
+        default="fresh",
+        help="episode seeds: new ones each update (fresh) or the same M for every update "
+        "(fixed: one deterministic objective, so the mean's cost is comparable across updates "
+        "and the best mean is kept)",
+    )
+    p.add_argument(
+        "--subspace",
+        default=None,
+        metavar="NAMES",
+        help="search only these directions of W_out (comma separated: bias, alt, vel; made from "
+        "the states of one training episode flown with the EH weights; coordinate units: "
+        "thrust 0.0003 at the mean state, 0.02 per m of altitude error, 0.01 per m/s), "
+        "with --sigma0 in those units; default: all weights",
+    )
     p.add_argument("--workers", type=int, default=1, help="episodes flown in parallel")
     p.add_argument("--eval-seeds", default="100-103")
     p.add_argument("--seed", type=int, default=0)
@@ -124,44 +176,73 @@ def main(argv: list[str] | None = None) -> int:
         if a.halts
         else ((a.halt_at, 2.0),)
     )
-    sigma0 = a.sigma0 * (float(np.sqrt(np.mean(theta0**2))) or 1e-3)
+    subspace = None
+    if a.subspace:
+        names = [n.strip() for n in a.subspace.split(",") if n.strip()]
+        unknown = [n for n in names if n not in SUBSPACE_SCALES]
+        if unknown:
+            p.error(f"--subspace: unknown {unknown}; choose from {list(SUBSPACE_SCALES)}")
+        subspace = subspace_from_flight(
+            a.primitive, theta0, names, 1000, a.episode_s, halts, a.cost_from, a.handover
+        )
+        x0, sigma0 = np.zeros(subspace.dim), a.sigma0
+    else:
+        x0, sigma0 = theta0, a.sigma0 * (float(np.sqrt(np.mean(theta0**2))) or 1e-3)
+
+    def to_theta(x: np.ndarray) -> np.ndarray:
+        return subspace.theta(x) if subspace is not None else x
+
     rng = np.random.default_rng(a.seed)
     if a.method == "pibb":
-        opt = PiBB(theta0, PiBBConfig(population=a.population, sigma0=sigma0), rng)
+        opt = PiBB(x0, PiBBConfig(population=a.population, sigma0=sigma0), rng)
     else:
-        opt = DiagonalCma(theta0, CmaConfig(sigma0=sigma0, population=a.population), rng)
+        opt = DiagonalCma(x0, CmaConfig(sigma0=sigma0, population=a.population), rng)
     trace = []
     m = max(1, a.seeds_per_candidate)
     pool = ProcessPoolExecutor(a.workers) if a.workers > 1 else None
     mapper = pool.map if pool is not None else map
 
     def mean_costs(thetas: list[np.ndarray], seeds: list[int]) -> list[float]:
-        jobs = [(a.primitive, th, sd, a.episode_s, halts, a.cost_from, a.handover)
+        jobs = [(a.primitive, to_theta(th), sd, a.episode_s, halts, a.cost_from, a.handover)
                 for th in thetas for sd in seeds]  # fmt: skip
         flat = list(mapper(_episode_job, jobs))
         return [float(np.mean(flat[i * len(seeds) : (i + 1) * len(seeds)]))
                 for i in range(len(thetas))]  # fmt: skip
 
+    fixed = a.train_seeds == "fixed"
+    best_x, best_cost = x0, math.inf
+    if fixed:
+        best_cost = mean_costs([x0], list(range(1000, 1000 + m)))[0]
+        trace.append({"update": -1, "mean_theta": best_cost})
+        print(json.dumps(trace[-1]), file=sys.stderr)
     for u in range(a.updates):
-        ep_seeds = [1000 + u * m + j for j in range(m)]
+        ep_seeds = [1000 + (0 if fixed else u * m) + j for j in range(m)]
         cands = opt.ask()
         costs = mean_costs(cands, ep_seeds)
         opt.tell(costs)
         mean_cost = mean_costs([opt.mean], ep_seeds)[0]
+        if fixed and mean_cost < best_cost:
+            best_x, best_cost = opt.mean.copy(), mean_cost
         trace.append({"update": u, "min": min(costs), "median": float(np.median(costs)),
                       "mean_theta": mean_cost})  # fmt: skip
         print(json.dumps(trace[-1]), file=sys.stderr)
+    # fixed seeds: the best mean on the one objective; fresh seeds: the last mean
+    refined = to_theta(best_x if fixed else opt.mean)
     a0, b0 = a.eval_seeds.split("-")
     seeds = list(range(int(a0), int(b0) + 1))
     before = test_rmse(a.primitive, theta0, seeds)
-    after = test_rmse(a.primitive, opt.mean, seeds)
+    after = test_rmse(a.primitive, refined, seeds)
     air_before = test_rmse(a.primitive, theta0, seeds, a.handover) if a.handover > 0 else None
-    air_after = test_rmse(a.primitive, opt.mean, seeds, a.handover) if a.handover > 0 else None
+    air_after = test_rmse(a.primitive, refined, seeds, a.handover) if a.handover > 0 else None
     if pool is not None:
         pool.shutdown()
     report = {
         "method": a.method, "updates": a.updates, "population": a.population,
-        "seeds_per_candidate": m, "handover_s": a.handover,
+        "seeds_per_candidate": m, "train_seeds": a.train_seeds, "handover_s": a.handover,
+        "subspace": (
+            dict(zip(subspace.names, map(float, best_x if fixed else opt.mean), strict=True))
+            if subspace is not None else None
+        ),
         "episodes": a.updates * (a.population + 1) * m, "trace": trace,
         "test_rmse_before": before, "test_rmse_after": after,
         "median_before": float(np.median(before)), "median_after": float(np.median(after)),
@@ -173,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         "wall_s": time.perf_counter() - t_start,
     }  # fmt: skip
     if a.out is not None:
-        policy.primitive.set_params(opt.mean)
+        policy.primitive.set_params(refined)
         policy.primitive.save(a.out)
         report["saved"] = str(a.out)
     print(json.dumps(report, indent=1))

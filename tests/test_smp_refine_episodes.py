@@ -72,3 +72,19 @@ def test_demonstration_fit_reproduces_part_of_the_pid_thrust(tmp_path):
     saved = policy.primitive.save(tmp_path / "fitted.npz")
     loaded = SmpPolicy(SmpConfig(load_path=str(saved)))
     assert np.array_equal(loaded.primitive.get_params(), w)
+
+
+def test_subspace_bias_direction_lifts_the_blank_primitive(blank_primitive):
+    """--subspace: directions made from the primitive's states in a flight (here: beside the
+    PID's hover, 10-15 s); its 'bias' coordinate is thrust at the mean state, so +0.027 thrust /
+    0.0003 per unit = 90 units bring the blank primitive (offset 0.6) to about hover thrust
+    (0.627): handed over in a hover it then sinks much less than with W_out = 0."""
+    from smp_refine import SUBSPACE_SCALES, subspace_from_flight
+
+    theta0 = np.zeros(20)
+    sub = subspace_from_flight(blank_primitive, theta0, ["bias", "alt"], 7, 15.0, (), 10.0, 14.9)
+    assert sub.names == ("bias", "alt") and SUBSPACE_SCALES["bias"] == 0.0003
+    units = 0.027 / SUBSPACE_SCALES["bias"]
+    sink = episode_cost(blank_primitive, theta0, 7, 20.0, (), 16.0, handover_s=15.0)
+    held = episode_cost(blank_primitive, sub.theta([units, 0.0]), 7, 20.0, (), 16.0, 15.0)
+    assert held < 0.5 * sink

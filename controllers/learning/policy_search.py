@@ -13,7 +13,7 @@ Episodic search needs no delay estimate: the cost integrates all consequences of
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -150,6 +150,94 @@ class DiagonalCma:
             raise ValueError(f"expected {len(self._asked)} costs, got {len(j)}")
         self.es.tell(self._asked, j)
         self._asked = None
+
+
+class ReadoutSubspace:
+    """Readout weights ``theta0 + c @ basis``: a search over a few named directions of W_out
+    (``c`` of a handful of numbers) instead of all of its entries.
+
+    Why: an isotropic step in all ~100 weights mostly moves the thrust along directions the
+    reservoir states hardly span, or destabilises the hover, so a noisy episode cost hides the
+    few directions that matter. An EH-learned hover primitive's test error is mostly a steady
+    offset and a slow recovery after halts, i.e. a thrust bias and too little position and
+    velocity gain. :meth:`from_states` makes directions with those meanings out of recorded
+    reservoir states, so ``c`` is in physical units (thrust per metre, ...), the warm start is
+    ``c = 0`` and the result is an ordinary W_out.
+    """
+
+    def __init__(
+        self, theta0: np.ndarray, basis: np.ndarray, names: Sequence[str] | None = None
+    ) -> None:
+        theta0 = np.array(theta0, dtype=float).ravel()
+        basis = np.atleast_2d(np.array(basis, dtype=float))
+        if basis.shape[1] != theta0.size:
+            raise ValueError(
+                f"basis rows must have theta0's {theta0.size} entries, got shape {basis.shape}"
+            )
+        if not (np.all(np.isfinite(theta0)) and np.all(np.isfinite(basis))):
+            raise ValueError("theta0 and basis must be finite")
+        names = tuple(names) if names is not None else tuple(f"d{i}" for i in range(len(basis)))
+        if len(names) != len(basis):
+            raise ValueError(f"{len(names)} names for {len(basis)} directions")
+        self.theta0, self.basis, self.names = theta0, basis, names
+
+    @property
+    def dim(self) -> int:
+        return len(self.basis)
+
+    def theta(self, c: np.ndarray | Sequence[float]) -> np.ndarray:
+        c = np.asarray(c, dtype=float).ravel()
+        if c.size != self.dim:
+            names = ", ".join(self.names)
+            raise ValueError(f"expected {self.dim} coordinates ({names}), got {c.size}")
+        return self.theta0 + c @ self.basis
+
+    @classmethod
+    def from_states(
+        cls,
+        theta0: np.ndarray,
+        states: np.ndarray,
+        targets: Mapping[str, np.ndarray],
+        scales: Mapping[str, float],
+        ridge: float = 1e-2,
+        n_outputs: int = 1,
+        output: int = 0,
+    ) -> ReadoutSubspace:
+        """Directions for readout ``output`` of a (n_outputs x N) W_out, from states r (T, N):
+
+        - ``"bias"`` (in ``scales``, not in ``targets``): ``r_mean / |r_mean|^2``, so that
+          ``c = 1`` raises that output by ``scales["bias"]`` at the mean state;
+        - every name in ``targets`` (T,): the ridge decoder of the target's deviation from its
+          mean, so that ``c = 1`` adds ``scales[name]`` x (the decoded deviation) to the output:
+          e.g. altitude error [m] -> thrust per metre.
+        """
+        r = np.asarray(states, dtype=float)
+        if r.ndim != 2 or len(r) < 2:
+            raise ValueError(f"states must be (T >= 2, N), got shape {r.shape}")
+        n = r.shape[1]
+        theta0 = np.array(theta0, dtype=float).ravel()
+        if theta0.size != n_outputs * n or not 0 <= output < n_outputs:
+            raise ValueError(
+                f"theta0 has {theta0.size} entries, expected {n_outputs} x {n}; output {output}"
+            )
+        rows, names = [], []
+        for name, scale in scales.items():
+            if name == "bias" and name not in targets:
+                mean = r.mean(axis=0)
+                d = mean / float(mean @ mean)
+            elif name in targets:
+                y = np.asarray(targets[name], dtype=float).ravel()
+                if y.size != len(r):
+                    raise ValueError(f"target {name!r} has {y.size} rows, states {len(r)}")
+                gram = r.T @ r + ridge * len(r) * np.eye(n)
+                d = np.linalg.solve(gram, r.T @ (y - y.mean()))
+            else:
+                raise ValueError(f"no target for direction {name!r} (and it is not 'bias')")
+            row = np.zeros(theta0.size)
+            row[output * n : (output + 1) * n] = float(scale) * d
+            rows.append(row)
+            names.append(name)
+        return cls(theta0, np.array(rows), names)
 
 
 def optimise(
