@@ -8,19 +8,87 @@ to the 100-run study.
 
 Prints wall time per run, the real-time factor, the sweep's wall time and the projection
 ``100 / workers x wall per run`` (which assumes the machine is otherwise idle).
+
+The VM's speed swings by 10 % and more between hours, so a change is judged side by side:
+
+    python benchmarks/bench_study.py --trees /path/to/baseline/checkout . [--seeds 0,1]
+
+runs one seed of the scenario from each of two source trees at the same time, each pinned to
+its own CPU as a sweep worker is (vehicle and ``fly`` on that CPU, no lockstep spin, no tlog
+where the tree knows that option), then again with the CPUs swapped, for every seed. It prints
+each run, each tree's mean wall time per run, the ratio to the first tree, and whether both
+trees gave the same results (seed by seed: passed, test RMSE, take-off).
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
+import os
+import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
-from harness.study.cli import run_sweep
+
+def one_run(tree: str, cpu: int, scenario: str, seed: int, out: str) -> dict:
+    """One ``run_seed`` of ``tree``'s code (imported from it), pinned to ``cpu``."""
+    sys.path.insert(0, tree)
+    os.sched_setaffinity(0, {cpu})
+    from harness.study.runner import run_seed
+
+    options = {}
+    params = inspect.signature(run_seed).parameters
+    if "vehicle_options" in params:
+        from harness.runner.launcher import VehicleOptions
+
+        options["vehicle_options"] = VehicleOptions(lockstep_spin_wall_s=0.0, tlog=False)
+    elif "lockstep_spin_wall_s" in params:
+        options["lockstep_spin_wall_s"] = 0.0
+    t0 = time.perf_counter()
+    res = run_seed(str(Path(tree) / scenario), seed, out, **options)
+    return {
+        "tree": tree, "cpu": cpu, "seed": seed, "wall_s": time.perf_counter() - t0,
+        "result": {k: res.get(k) for k in ("passed", "test_rmse_m", "takeoff_time_s")},
+    }  # fmt: skip
+
+
+def compare_trees(trees: list[str], scenario: str, seeds: list[int]) -> dict:
+    """Both trees at once on CPUs 0 and 1, then swapped, per seed (see the module docstring)."""
+    if len(trees) != 2 or len(os.sched_getaffinity(0)) < 2:
+        raise SystemExit("bench_study --trees: needs exactly two trees and two CPUs")
+    runs = []
+    with tempfile.TemporaryDirectory(prefix="bench_study_trees_") as tmp:
+        for seed in seeds:
+            for order in (trees, trees[::-1]):
+                argvs = [
+                    [sys.executable, __file__, "--one-run", tree, str(cpu), scenario, str(seed),
+                     f"{tmp}/{cpu}"]
+                    for cpu, tree in enumerate(order)
+                ]  # fmt: skip
+                procs = [subprocess.Popen(a, stdout=subprocess.PIPE, text=True) for a in argvs]
+                for proc in procs:
+                    out, _ = proc.communicate()
+                    runs.append(json.loads(out.strip().splitlines()[-1]))
+    mean = {
+        t: sum(r["wall_s"] for r in runs if r["tree"] == t) / (2 * len(seeds)) for t in trees
+    }
+    same = all(
+        len({json.dumps(r["result"]) for r in runs if r["seed"] == s}) == 1 for s in seeds
+    )
+    return {
+        "scenario": scenario, "seeds": seeds, "runs": runs, "mean_wall_per_run_s": mean,
+        "ratio_to_first": mean[trees[1]] / mean[trees[0]], "same_results": same,
+    }  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv is None and sys.argv[1:2] == ["--one-run"]:
+        tree, cpu, scenario, seed, out = sys.argv[2:7]
+        print(json.dumps(one_run(tree, int(cpu), scenario, int(seed), out)))
+        return 0
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", type=Path, default=Path("scenarios/hover_bootstrap.toml"))
     p.add_argument("--runs", type=int, default=2)
@@ -42,7 +110,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--tlog", action="store_true", help="runs record vehicle.tlog (`sitl sweep --tlog`)"
     )
+    p.add_argument("--trees", nargs=2, metavar="TREE", help="compare two source trees")
+    p.add_argument("--seeds", default="0,1", help="with --trees: the seeds (comma separated)")
     a = p.parse_args(argv)
+    if a.trees:
+        trees = [os.path.abspath(t) for t in a.trees]  # a symlinked copy stays a tree of its own
+        if trees[0] == trees[1]:
+            p.error("--trees: give two different trees (a symlink to the same one will do)")
+        seeds = [int(x) for x in a.seeds.split(",")]
+        print(json.dumps(compare_trees(trees, str(a.scenario), seeds), indent=1))
+        return 0
+    from harness.study.cli import run_sweep
+
     seeds = list(range(a.seed0, a.seed0 + a.runs))
     spin = {"auto": "auto", "default": None}.get(a.lockstep_spin)
     if spin is None and a.lockstep_spin != "default":

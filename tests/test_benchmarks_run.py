@@ -1,5 +1,7 @@
 """The lockstep benchmark still runs end to end (a short run; no timing is asserted here)."""
 
+import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -24,3 +26,50 @@ def test_benchmark_runs_and_prints_its_figures(args, expected):
     )
     assert r.returncode == 0, r.stderr[-2000:]
     assert all(text in r.stdout for text in expected), r.stdout[-2000:]
+
+
+TINY_SCENARIO = """
+[scenario]
+name = "bench_trees_tiny"
+duration_s = 3.0
+alt_reference = "agl"
+
+[vehicle]
+clock = "lockstep"
+params = { COM_DISARM_LAND = -1, COM_DISARM_PRFLT = -1, COM_OF_LOSS_T = 10 }
+
+[controller]
+command = "fly smp --setpoint-alt 2.0 --units 20 --delay 1 --washout-steps 36 --learn-s 1"
+
+[[setpoints]]
+t_s = 0.0
+alt_m = 2.0
+
+[[criteria]]
+expr = "not crashed"
+"""
+
+
+@pytest.mark.skipif(
+    not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+    reason="bench_study --trees pins its two runs to two CPUs",
+)
+def test_bench_study_compares_two_trees_side_by_side(tmp_path):
+    """This tree and a symlink to it: four pinned runs (each tree on each CPU once), the same
+    results, a ratio of the same code near 1."""
+    sc = tmp_path / "tiny.toml"
+    sc.write_text(TINY_SCENARIO)
+    twin = tmp_path / "twin"
+    twin.symlink_to(ROOT)
+    r = subprocess.run(
+        [sys.executable, "benchmarks/bench_study.py", "--trees", ".", str(twin), "--seeds", "4",
+         "--scenario", str(sc)],
+        cwd=ROOT, capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads(r.stdout)
+    assert doc["same_results"] is True and len(doc["runs"]) == 4
+    pairs = sorted((run["tree"] == str(twin), run["cpu"]) for run in doc["runs"])
+    assert pairs == [(False, 0), (False, 1), (True, 0), (True, 1)]
+    assert all(run["result"]["passed"] for run in doc["runs"])
+    assert 0.2 < doc["ratio_to_first"] < 5.0
