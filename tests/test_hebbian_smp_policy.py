@@ -117,3 +117,33 @@ def test_fly_smp_rejects_a_bad_reservoir_value_before_flying() -> None:
         build(_fly_smp_args("--state-noise", "-0.1"))
     with pytest.raises(SystemExit, match="connectivity must be in"):
         build(_fly_smp_args("--connectivity", "0"))
+
+
+def test_fly_smp_weight_norm_bound_reaches_the_learner_and_holds_the_readout() -> None:
+    """--weight-norm-bound: the hover learner gets it, and on the point mass the learned readout
+    stops near the bound while the unbounded one grows past it."""
+    import pytest
+
+    from controllers.policies.smp import build
+
+    policy = build(_fly_smp_args("--weight-norm-bound", "0.03", "--delay", "1"))
+    assert policy.primitive.config.hebbian.weight_norm_bound == 0.03
+    with pytest.raises(SystemExit, match="weight_norm_bound must be > 0"):
+        build(_fly_smp_args("--weight-norm-bound", "0"))
+
+    def learned_norm(bound: float | None) -> float:
+        cfg = SmpConfig(**{**POINT_MASS_CFG.__dict__, "weight_norm_bound": bound})
+        policy = SmpPolicy(cfg)
+        plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(0))
+        p = v = a = 0.0
+        policy.reset(_estimate(p, v, a))
+        for k in range(cfg.bump_steps + 1 + 300 + 120 * 36):
+            att, _ = policy.step(_estimate(p, v, a), k / 36.0)
+            ps, vs, as_ = plant.step(att.thrust_norm)
+            p, v, a = float(ps[0]), float(vs[0]), float(as_[0])
+        return float(np.linalg.norm(policy.primitive.W_out))
+
+    free = learned_norm(None)
+    bound = 0.5 * free
+    held = learned_norm(bound)
+    assert held <= bound * 1.01 < free

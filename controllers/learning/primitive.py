@@ -157,6 +157,7 @@ def hover_config(
     tau: float = 0.1,
     eligibility_lags: tuple[int, ...] | None = None,
     reservoir_options: Mapping[str, object] | None = None,
+    weight_norm_bound: float | None = None,
     **schedule: object,
 ) -> PrimitiveConfig:
     """The vertical-axis (hover) primitive: inputs (p [m], v [m/s], a [m/s^2], up positive),
@@ -174,7 +175,8 @@ def hover_config(
     during learning so the frozen readout holds the setpoint by itself (test RMSE about halves).
 
     ``reservoir_options``: further :class:`ReservoirConfig` fields (gain, scaling, state noise,
-    weight scales); unset ones keep that class's defaults.
+    weight scales); unset ones keep that class's defaults. ``weight_norm_bound``:
+    :attr:`HebbianConfig.weight_norm_bound` (``None``: unbounded).
     """
     return PrimitiveConfig(
         reservoir=ReservoirConfig(
@@ -190,6 +192,7 @@ def hover_config(
             delay_steps=delay_steps,
             anneal_steps=(anneal_steps or 4000.0) if annealed else None,
             eligibility_lags=eligibility_lags,
+            weight_norm_bound=weight_norm_bound,
         ),
         schedule=ScheduleConfig(**schedule),  # type: ignore[arg-type]
         output_offset=(thrust_offset,),

@@ -115,6 +115,9 @@ class SmpConfig:
     """Half-width of the uniform state noise (paper 0.1; authors' code 0.01-0.05)."""
     anneal_steps: float | None = None
     """Annealing time constant [steps]; ``None``: :func:`hover_config`'s default."""
+    weight_norm_bound: float | None = None
+    """Bound on |W_out| per readout (``HebbianConfig.weight_norm_bound``: eta shrinks as the
+    norm nears it, and is 0 beyond); ``None``: unbounded, the paper's rule."""
     exploration_ramp_s: float = 150.0
     """Ramp the exploration sigma down to 0 over the last this many seconds of learning
     (:attr:`ScheduleConfig.exploration_ramp_s`) while learning goes on, so the readout ends
@@ -154,8 +157,9 @@ class SmpConfig:
     }  # fmt: skip
 
     def __post_init__(self) -> None:
-        # the reservoir's own checks, so a bad value fails before any flight (ValueError)
+        # the reservoir's and the learner's own checks, so a bad value fails before any flight
         ReservoirConfig(n_units=self.n_units, **self.reservoir_options())
+        HebbianConfig(weight_norm_bound=self.weight_norm_bound)
 
     def reservoir_options(self) -> dict[str, object]:
         """The :class:`ReservoirConfig` fields this configuration sets (both primitives)."""
@@ -240,7 +244,7 @@ class SmpPolicy:
         cfg = hover_config(
             n_units=c.n_units, delay_steps=delay_steps, thrust_offset=c.thrust_offset,
             annealed=c.annealed, eta=_eta(c.eta, c.n_units),
-            sigma=c.sigma, anneal_steps=c.anneal_steps,
+            sigma=c.sigma, anneal_steps=c.anneal_steps, weight_norm_bound=c.weight_norm_bound,
             input_scales=c.input_scales, tau=c.tau,
             eligibility_lags=eligibility_lags(delay_steps, c.eligibility_window),
             washout_steps=c.washout_steps, testing_s=c.testing_s,
@@ -529,6 +533,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="eta annealing eta_0 / (1 + t/STEPS) (default 4000; see --constant-eta)",
     )
     g.add_argument(
+        "--weight-norm-bound",
+        type=float,
+        default=None,
+        metavar="B",
+        help="bound |W_out| of the hover readout: eta x (1 - |W_out| / B), 0 beyond B "
+        "(default: unbounded, the paper's rule)",
+    )
+    g.add_argument(
         "--halt",
         action="append",
         default=[],
@@ -595,6 +607,7 @@ def build(args: argparse.Namespace) -> SmpPolicy:
             sigma=args.sigma,
             input_scales=scales,  # type: ignore[arg-type]
             anneal_steps=args.anneal_steps,
+            weight_norm_bound=args.weight_norm_bound,
             tau=args.tau,
             lateral=args.lateral,
             lateral_sigma=args.lateral_sigma,
