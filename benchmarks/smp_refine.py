@@ -227,7 +227,8 @@ def main(argv: list[str] | None = None) -> int:
                       "mean_theta": mean_cost})  # fmt: skip
         print(json.dumps(trace[-1]), file=sys.stderr)
     # fixed seeds: the best mean on the one objective; fresh seeds: the last mean
-    refined = to_theta(best_x if fixed else opt.mean)
+    final_x = best_x if fixed else opt.mean
+    refined = to_theta(final_x)
     a0, b0 = a.eval_seeds.split("-")
     seeds = list(range(int(a0), int(b0) + 1))
     before = test_rmse(a.primitive, theta0, seeds)
@@ -240,10 +241,10 @@ def main(argv: list[str] | None = None) -> int:
         "method": a.method, "updates": a.updates, "population": a.population,
         "seeds_per_candidate": m, "train_seeds": a.train_seeds, "handover_s": a.handover,
         "subspace": (
-            dict(zip(subspace.names, map(float, best_x if fixed else opt.mean), strict=True))
+            dict(zip(subspace.names, map(float, final_x), strict=True))
             if subspace is not None else None
         ),
-        "episodes": a.updates * (a.population + 1) * m, "trace": trace,
+        "episodes": (a.updates * (a.population + 1) + fixed) * m, "trace": trace,
         "test_rmse_before": before, "test_rmse_after": after,
         "median_before": float(np.median(before)), "median_after": float(np.median(after)),
         "ratio": float(np.median(after) / np.median(before)) if np.median(before) else math.nan,

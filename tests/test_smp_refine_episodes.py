@@ -88,3 +88,26 @@ def test_subspace_bias_direction_lifts_the_blank_primitive(blank_primitive):
     sink = episode_cost(blank_primitive, theta0, 7, 20.0, (), 16.0, handover_s=15.0)
     held = episode_cost(blank_primitive, sub.theta([units, 0.0]), 7, 20.0, (), 16.0, 15.0)
     assert held < 0.5 * sink
+
+
+def test_refine_main_with_a_subspace_and_fixed_seeds_reports_and_saves(blank_primitive, capsys):
+    """smp_refine end to end (one update, in process): the report names the subspace
+    coordinates, counts the baseline episode of --train-seeds fixed, and --out saves W_out =
+    the refined weights."""
+    import json
+
+    from smp_refine import main
+
+    out = blank_primitive.with_name("refined.npz")
+    code = main([
+        str(blank_primitive), "--episode-s", "18", "--handover", "12", "--halts", "14:2",
+        "--cost-from", "12", "--updates", "1", "--population", "2", "--train-seeds", "fixed",
+        "--subspace", "bias", "--eval-seeds", "100-100", "--out", str(out),
+    ])  # fmt: skip
+    assert code == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report["subspace"]) == {"bias"} and report["episodes"] == 4
+    assert report["train_seeds"] == "fixed" and report["airborne_ratio"] is not None
+    saved = SmpPolicy(SmpConfig(load_path=str(out))).primitive.get_params()
+    bias_moved = report["subspace"]["bias"] != 0.0
+    assert np.any(saved != 0.0) == bias_moved  # the blank primitive plus c_bias x direction
