@@ -63,6 +63,11 @@ def test_tiny_sweep_writes_sweep_json_and_figures(tmp_path):
         assert not (out / f"seed-{r['seed']:04d}" / "vehicle.tlog").exists()
     assert "fig5_runs.png" in doc["figures"] and (out / "fig5_runs.png").exists()
     assert "fig2_learning.png" in doc["figures"]
+    # --tlog keeps them
+    kept = tmp_path / "sweep_tlog"
+    code = sitl_main(["sweep", str(sc), "--runs", "1", "--workers", "1", "--out", str(kept),
+                      "--seed0", "5", "--no-progress", "--no-figures", "--tlog"])  # fmt: skip
+    assert code == 0 and (kept / "seed-0005" / "vehicle.tlog").stat().st_size > 0
 
 
 def test_scheduler_without_dask_is_a_clear_error(tmp_path, monkeypatch):
