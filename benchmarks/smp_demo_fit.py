@@ -27,7 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from smp_inprocess import apply_sets, fly
+from smp_inprocess import apply_sets, parse_seeds, recorded_flight
 from smp_refine import test_rmse
 
 from controllers.learning.regression import ridge_fit
@@ -44,17 +44,11 @@ def demonstration(
     """States r (T, N) of ``primitive``'s reservoir and the PID's thrust (T,) over one PID flight
     (from ``from_s``, after take-off), step for step."""
     halts = tuple((t, HALT_S) for t in np.arange(30.0, duration_s - 10.0, HALT_EVERY_S))
-    cfg = SmpConfig(load_path=str(primitive), seed=seed, states_path="(memory)", states_every=1)
-    policy = SmpPolicy(cfg)
-    pilot = PidPolicy(PidConfig(alt_sp_m=cfg.alt_sp_m))
-    run = fly(cfg, seed, duration_s, policy=policy, pauses=halts, pilot=pilot, handover_s=1e12)
+    pilot = PidPolicy(PidConfig(alt_sp_m=SmpConfig.alt_sp_m))
+    r, run = recorded_flight(primitive, seed, duration_s, halts, from_s, pilot, handover_s=1e12)
     if run["crashed_at"] is not None:
         raise RuntimeError(f"the PID demonstration crashed at {run['crashed_at']:.1f} s")
-    r = policy.recorded_states().astype(float)
-    valid = run["t"] > 0
-    t, thrust = run["t"][valid][-len(r) :], run["thrust"][valid][-len(r) :]
-    keep = t >= from_s
-    return r[keep], thrust[keep]
+    return r, run["thrust"]
 
 
 def fit_readout(
@@ -88,14 +82,13 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(prefix="smp_demo_fit_"))
     source = a.primitive or _fresh_primitive(a.units, a.seed, a.set, tmp / "fresh.npz")
-    parts = [demonstration(source, int(s), a.demo_s) for s in a.demo_seeds.split(",")]
+    parts = [demonstration(source, s, a.demo_s) for s in parse_seeds(a.demo_seeds)]
     states = np.vstack([s for s, _ in parts])
     thrust = np.concatenate([y for _, y in parts])
     policy = SmpPolicy(SmpConfig(load_path=str(source)))
     offset = float(policy.primitive.config.output_offset[0])
     w, r2 = fit_readout(states, thrust, offset, a.ridge)
-    e0, e1 = (int(x) for x in a.eval_seeds.split("-"))
-    seeds = list(range(e0, e1 + 1))
+    seeds = parse_seeds(a.eval_seeds)
     w_source = policy.primitive.get_params()
     report = {
         "source": str(a.primitive or "fresh"), "rows": len(thrust), "fit_r2": r2,

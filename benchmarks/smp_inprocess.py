@@ -142,7 +142,39 @@ def _one(args: tuple) -> dict:
     return res
 
 
-def _seeds(text: str) -> list[int]:
+def recorded_flight(
+    primitive,
+    seed: int,
+    duration_s: float,
+    pauses: tuple[tuple[float, float], ...],
+    from_s: float,
+    pilot=None,
+    handover_s: float = 0.0,
+    theta: np.ndarray | None = None,
+) -> tuple[np.ndarray, dict]:
+    """One flight of the saved ``primitive`` (frozen; readout ``theta`` if given) that records
+    its reservoir states every step: the states r (T, N) from ``from_s`` on, and the run's
+    ``t``, ``agl``, ``thrust`` and ``climb_mps`` (agl differentiated over the whole flight) at
+    the same steps, plus ``crashed_at``. ``pilot``/``handover_s`` as in :func:`fly`.
+    """
+    cfg = SmpConfig(load_path=str(primitive), seed=seed, states_path="(memory)", states_every=1)
+    policy = SmpPolicy(cfg)
+    if theta is not None:
+        policy.primitive.set_params(theta)
+    run = fly(cfg, seed, duration_s, policy=policy, pauses=pauses, pilot=pilot,
+              handover_s=handover_s)  # fmt: skip
+    r = policy.recorded_states().astype(float)
+    valid = run["t"] > 0
+    cols = {k: run[k][valid][-len(r) :] for k in ("t", "agl", "thrust")}
+    cols["climb_mps"] = np.gradient(cols["agl"], 1.0 / 36.0)
+    keep = cols["t"] >= from_s
+    out: dict = {k: v[keep] for k, v in cols.items()}
+    out["crashed_at"] = run["crashed_at"]
+    return r[keep], out
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"A-B"`` (inclusive) or ``"A,B,..."``."""
     if "-" in text:
         a, b = text.split("-")
         return list(range(int(a), int(b) + 1))
@@ -178,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     cfg = apply_sets(SmpConfig(n_units=a.units, delay_steps=None, learning_s=a.learn_s), a.set)
     test_from = 0.2 + 5 + 8.33 + a.learn_s
-    jobs = [(cfg, s, a.duration, test_from, a.rmse_max, a.noise_free) for s in _seeds(a.seeds)]
+    jobs = [(cfg, s, a.duration, test_from, a.rmse_max, a.noise_free) for s in parse_seeds(a.seeds)]
     with ProcessPoolExecutor(a.workers) as ex:
         results = list(ex.map(_one, jobs))
     for r in results:

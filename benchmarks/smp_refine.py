@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from smp_inprocess import fly
+from smp_inprocess import fly, parse_seeds, recorded_flight
 
 from controllers.learning.config import CmaConfig, PiBBConfig
 from controllers.learning.policy_search import DiagonalCma, PiBB, ReadoutSubspace
@@ -77,20 +77,14 @@ def subspace_from_flight(
     """:meth:`ReadoutSubspace.from_states` on the states of one episode flown with ``theta0``
     (from ``from_s``): ``alt`` decodes the altitude error setpoint - agl [m], ``vel`` the climb
     rate [m/s] (from agl, 1/36 s differences)."""
-    cfg = SmpConfig(load_path=str(primitive), seed=seed, states_path="(memory)", states_every=1)
-    policy = SmpPolicy(cfg)
-    policy.primitive.set_params(theta0)
-    pilot = PidPolicy(PidConfig(alt_sp_m=cfg.alt_sp_m)) if handover_s > 0 else None
-    run = fly(
-        cfg, seed, duration_s, policy=policy, pauses=halts, pilot=pilot, handover_s=handover_s
+    alt_sp_m = SmpConfig.alt_sp_m
+    pilot = PidPolicy(PidConfig(alt_sp_m=alt_sp_m)) if handover_s > 0 else None
+    r, run = recorded_flight(
+        primitive, seed, duration_s, halts, from_s, pilot, handover_s, theta=theta0
     )
-    r = policy.recorded_states().astype(float)
-    valid = run["t"] > 0
-    t, agl = run["t"][valid][-len(r) :], run["agl"][valid][-len(r) :]
-    keep = t >= from_s
-    targets = {"alt": cfg.alt_sp_m - agl[keep], "vel": np.gradient(agl, 1.0 / 36.0)[keep]}
+    targets = {"alt": alt_sp_m - run["agl"], "vel": run["climb_mps"]}
     scales = {name: SUBSPACE_SCALES[name] for name in names}
-    return ReadoutSubspace.from_states(theta0, r[keep], targets, scales)
+    return ReadoutSubspace.from_states(theta0, r, targets, scales)
 
 
 def _episode_job(args: tuple) -> float:
@@ -229,8 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     # fixed seeds: the best mean on the one objective; fresh seeds: the last mean
     final_x = best_x if fixed else opt.mean
     refined = to_theta(final_x)
-    a0, b0 = a.eval_seeds.split("-")
-    seeds = list(range(int(a0), int(b0) + 1))
+    seeds = parse_seeds(a.eval_seeds)
     before = test_rmse(a.primitive, theta0, seeds)
     after = test_rmse(a.primitive, refined, seeds)
     air_before = test_rmse(a.primitive, theta0, seeds, a.handover) if a.handover > 0 else None
