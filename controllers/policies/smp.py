@@ -116,8 +116,9 @@ class SmpConfig:
     anneal_steps: float | None = None
     """Annealing time constant [steps]; ``None``: :func:`hover_config`'s default."""
     weight_norm_bound: float | None = None
-    """Bound on |W_out| per readout (``HebbianConfig.weight_norm_bound``: eta shrinks as the
-    norm nears it, and is 0 beyond); ``None``: unbounded, the paper's rule."""
+    """Bound on the hover readout's |W_out| (``HebbianConfig.weight_norm_bound``: eta shrinks as
+    the norm nears it, and is 0 beyond); ``None``: unbounded, the paper's rule. The lateral
+    primitive is never bounded."""
     exploration_ramp_s: float = 150.0
     """Ramp the exploration sigma down to 0 over the last this many seconds of learning
     (:attr:`ScheduleConfig.exploration_ramp_s`) while learning goes on, so the readout ends
