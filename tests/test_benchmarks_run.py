@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from toml_text import tiny_smp_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,26 +29,7 @@ def test_benchmark_runs_and_prints_its_figures(args, expected):
     assert all(text in r.stdout for text in expected), r.stdout[-2000:]
 
 
-TINY_SCENARIO = """
-[scenario]
-name = "bench_trees_tiny"
-duration_s = 3.0
-alt_reference = "agl"
-
-[vehicle]
-clock = "lockstep"
-params = { COM_DISARM_LAND = -1, COM_DISARM_PRFLT = -1, COM_OF_LOSS_T = 10 }
-
-[controller]
-command = "fly smp --setpoint-alt 2.0 --units 20 --delay 1 --washout-steps 36 --learn-s 1"
-
-[[setpoints]]
-t_s = 0.0
-alt_m = 2.0
-
-[[criteria]]
-expr = "not crashed"
-"""
+TINY_SCENARIO = tiny_smp_scenario("bench_trees_tiny", 3.0, 1.0)
 
 
 @pytest.mark.skipif(

@@ -175,6 +175,13 @@ CSV_CASES = {
     "duplicate_names": "a,a,b\n1,2,3\n4,5,6\n",
     "single_column_blanks": "a\n1\n\n2\n \n",
     "bare_cr": "a,b\r1,2\r3,4",
+    # our own logs take the one-split path, which hands a ragged or blank row back to the
+    # row-wise one
+    "complete": "t,x,mode\n0.0,1.5,A\n0.1,-2e-07,B\n",
+    "truncated_mid_field": "t,x,mode\n0.0,1.5,A\n0.1,-2e",
+    "truncated_last_field_kept": "t,x,mode\n0.0,1.5,A\n0.1,-2e-07,B",
+    "ragged_row": "t,x\n1,2\n3,4,5\n6,7\n",
+    "blank_line": "t,x\n1,2\n\n3,4\n",
 }
 
 
@@ -351,26 +358,6 @@ def test_run_sweep_pins_its_workers(monkeypatch, tmp_path):
     )
     assert all(r["cpus"] == sorted(os.sched_getaffinity(0)) for r in results)
 
-
-FAST_TABLE_CASES = {
-    "complete": "t,x,mode\n0.0,1.5,A\n0.1,-2e-07,B\n",
-    "truncated_mid_field": "t,x,mode\n0.0,1.5,A\n0.1,-2e",
-    "truncated_last_field_kept": "t,x,mode\n0.0,1.5,A\n0.1,-2e-07,B",
-    "ragged_row": "t,x\n1,2\n3,4,5\n6,7\n",
-    "blank_line": "t,x\n1,2\n\n3,4\n",
-}
-
-
-@pytest.mark.parametrize("text", FAST_TABLE_CASES.values(), ids=FAST_TABLE_CASES.keys())
-def test_read_csv_columns_fast_table_matches_csv_module(tmp_path, text):
-    """The one-split path for our own logs (and its hand-back to the row-wise path for a ragged
-    or blank row) gives what the csv module gives."""
-    path = tmp_path / "log.csv"
-    path.write_text(text, newline="")
-    fast, ref = read_csv_columns(path), _read_csv_reference(path)
-    assert list(fast) == list(ref)
-    for name in ref:
-        assert _same(fast[name], ref[name]), name
 
 
 def test_read_csv_columns_fast_table_on_a_real_truth_log(tmp_path):

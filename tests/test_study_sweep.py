@@ -4,49 +4,28 @@
 from __future__ import annotations
 
 import json
-import textwrap
 
 import pytest
+from toml_text import tiny_smp_scenario
 
 from harness.cli import main as sitl_main
 
-SCENARIO = """
-[scenario]
-name = "smp_tiny"
-seed = 0
-duration_s = 6.0
-alt_reference = "agl"
-
-[vehicle]
-clock = "lockstep"
-noise_free = true
-params = { COM_DISARM_LAND = -1, COM_DISARM_PRFLT = -1, COM_OF_LOSS_T = 10 }
-
-[controller]
-command = "fly smp --setpoint-alt 2.0 --units 20 --delay 1 --washout-steps 36 --learn-s 3"
-
-[[setpoints]]
-t_s = 0.0
-alt_m = 2.0
-
+SCENARIO = tiny_smp_scenario("smp_tiny", 6.0, 3.0, noise_free=True, tail="""
 [[events]]
 t_s = 4.5
 duration_s = 0.5
 type = "controller_pause"
 
 [[criteria]]
-expr = "not crashed"
-
-[[criteria]]
 expr = "rmse_alt_m < 10 over [4, 6]"
-"""
+""")
 
 
 @pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_tiny_sweep_writes_sweep_json_and_figures(tmp_path):
     sc = tmp_path / "tiny.toml"
-    sc.write_text(textwrap.dedent(SCENARIO))
+    sc.write_text(SCENARIO)
     out = tmp_path / "sweep"
     code = sitl_main(["sweep", str(sc), "--runs", "2", "--workers", "2", "--out", str(out),
                       "--seed0", "5", "--no-progress"])  # fmt: skip

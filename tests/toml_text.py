@@ -22,3 +22,33 @@ def toml_value(v: Any) -> str:
     if isinstance(v, list):
         return "[" + ", ".join(toml_value(x) for x in v) + "]"
     return "{ " + ", ".join(f"{json.dumps(k)} = {toml_value(x)}" for k, x in v.items()) + " }"
+
+
+def tiny_smp_scenario(
+    name: str, duration_s: float, learn_s: float, noise_free: bool = False, tail: str = ""
+) -> str:
+    """A few seconds of ``fly smp`` (N = 20, T = 1, 36-step washout) from the ground in lockstep,
+    criterion "not crashed" plus ``tail`` (more ``[[events]]`` / ``[[criteria]]`` tables): a run
+    of ~1 s wall for tests that need the whole launcher."""
+    return f"""
+[scenario]
+name = "{name}"
+seed = 0
+duration_s = {duration_s}
+alt_reference = "agl"
+
+[vehicle]
+clock = "lockstep"
+noise_free = {toml_value(noise_free)}
+params = {{ COM_DISARM_LAND = -1, COM_DISARM_PRFLT = -1, COM_OF_LOSS_T = 10 }}
+
+[controller]
+command = "fly smp --setpoint-alt 2.0 --units 20 --delay 1 --washout-steps 36 --learn-s {learn_s:g}"
+
+[[setpoints]]
+t_s = 0.0
+alt_m = 2.0
+
+[[criteria]]
+expr = "not crashed"
+{tail}"""
