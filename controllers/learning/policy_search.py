@@ -19,6 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from .config import CmaConfig, PiBBConfig
+from .regression import ridge_fit
 
 
 class AskTell(Protocol):
@@ -229,8 +230,7 @@ class ReadoutSubspace:
                 y = np.asarray(targets[name], dtype=float).ravel()
                 if y.size != len(r):
                     raise ValueError(f"target {name!r} has {y.size} rows, states {len(r)}")
-                gram = r.T @ r + ridge * len(r) * np.eye(n)
-                d = np.linalg.solve(gram, r.T @ (y - y.mean()))
+                d = ridge_fit(r, y - y.mean(), ridge=ridge * len(r)).ravel()
             else:
                 raise ValueError(f"no target for direction {name!r} (and it is not 'bias')")
             row = np.zeros(theta0.size)
