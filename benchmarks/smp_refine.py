@@ -8,8 +8,8 @@ halted for 2 s at ``--halt-at`` (the vehicle holds the last command); cost = alt
 
     python benchmarks/smp_refine.py RUN_DIR/primitive.npz [--method pibb|cma] [--updates 8]
         [--population 8] [--episode-s 30] [--halts T:D,...] [--seeds-per-candidate M]
-        [--train-seeds fresh|fixed] [--subspace bias,alt,vel] [--workers W] [--handover T_S]
-        [--eval-seeds 100-103] [--out refined.npz]
+        [--train-seeds fresh|fixed] [--subspace bias,alt,vel,in_alt,in_vel] [--workers W]
+        [--handover T_S] [--eval-seeds 100-103] [--out refined.npz]
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -60,8 +61,35 @@ def episode_cost(
 
 
 #: thrust change per unit of each subspace coordinate (``--subspace``): at the mean state, per
-#: metre of altitude error, per m/s of climb rate
-SUBSPACE_SCALES = {"bias": 0.0003, "alt": 0.02, "vel": 0.01}
+#: metre of altitude error, per m/s of climb rate (decoded from the states, or read straight from
+#: the inputs through the direct readout: ``in_alt``, ``in_vel``)
+SUBSPACE_SCALES = {"bias": 0.0003, "alt": 0.02, "vel": 0.01, "in_alt": 0.02, "in_vel": 0.01}
+DIRECT_NAMES = ("in_alt", "in_vel")
+
+
+def direct_rows(names: list[str], input_scales, alt_sp_m: float) -> np.ndarray:
+    """Rows over W_direct (1 x [p, v, a, 1], inputs divided by ``input_scales``) for the
+    ``in_*`` directions: ``in_alt`` = +scale thrust per metre below ``alt_sp_m`` (a -scale
+    gain on p and +scale x alt_sp_m on the constant), ``in_vel`` = -scale thrust per m/s of
+    climb."""
+    rows = []
+    for name in names:
+        row = np.zeros(len(input_scales) + 1)
+        k = SUBSPACE_SCALES[name]
+        if name == "in_alt":
+            row[0], row[-1] = -k * input_scales[0], k * alt_sp_m
+        else:
+            row[1] = -k * input_scales[1]
+        rows.append(row)
+    return np.array(rows).reshape(len(rows), len(input_scales) + 1)
+
+
+def with_direct_readout(primitive: Path, out_dir: Path) -> Path:
+    """A copy of ``primitive`` with the direct readout switched on (W_direct = 0: it flies the
+    same), for the ``in_*`` directions."""
+    policy = SmpPolicy(SmpConfig(load_path=str(primitive)))
+    policy.primitive.enable_direct_readout()
+    return policy.primitive.save(out_dir / f"{primitive.stem}-direct.npz")
 
 
 def subspace_from_flight(
@@ -83,8 +111,21 @@ def subspace_from_flight(
         primitive, seed, duration_s, halts, from_s, pilot, handover_s, theta=theta0
     )
     targets = {"alt": alt_sp_m - run["agl"], "vel": run["climb_mps"]}
-    scales = {name: SUBSPACE_SCALES[name] for name in names}
-    return ReadoutSubspace.from_states(theta0, r, targets, scales)
+    state_names = [n for n in names if n not in DIRECT_NAMES]
+    scales = {name: SUBSPACE_SCALES[name] for name in state_names}
+    sub = ReadoutSubspace.from_states(theta0, r, targets, scales)
+    in_names = [n for n in names if n in DIRECT_NAMES]
+    if not in_names:
+        return sub
+    # theta = [W_out, W_direct]: the state directions leave W_direct alone, the in_* ones W_out
+    input_scales = SmpPolicy(SmpConfig(load_path=str(primitive))).primitive.config.input_scales
+    rows_in = direct_rows(in_names, input_scales, alt_sp_m)
+    basis = np.block([
+        [sub.basis, np.zeros((sub.dim, rows_in.shape[1]))],
+        [np.zeros((len(rows_in), theta0.size)), rows_in],
+    ])  # fmt: skip
+    theta0_all = np.concatenate([theta0, np.zeros(rows_in.shape[1])])
+    return ReadoutSubspace(theta0_all, basis, [*sub.names, *in_names])
 
 
 def _episode_job(args: tuple) -> float:
@@ -152,10 +193,11 @@ def main(argv: list[str] | None = None) -> int:
         "--subspace",
         default=None,
         metavar="NAMES",
-        help="search only these directions of W_out (comma separated: bias, alt, vel; made from "
-        "the states of one training episode flown with the EH weights; coordinate units: "
-        "thrust 0.0003 at the mean state, 0.02 per m of altitude error, 0.01 per m/s), "
-        "with --sigma0 in those units; default: all weights",
+        help="search only these directions of the readout (comma separated: bias, alt, vel "
+        "made from the states of one training episode flown with the EH weights; in_alt, in_vel "
+        "through the direct readout of the inputs, which starts at 0; coordinate units: thrust "
+        "0.0003 at the mean state, 0.02 per m of altitude error, 0.01 per m/s), with --sigma0 "
+        "in those units; default: all weights of W_out",
     )
     p.add_argument("--workers", type=int, default=1, help="episodes flown in parallel")
     p.add_argument("--eval-seeds", default="100-103")
@@ -171,6 +213,8 @@ def main(argv: list[str] | None = None) -> int:
         else ((a.halt_at, 2.0),)
     )
     subspace = None
+    primitive = a.primitive  # the file the episodes load (with the direct readout if in_*)
+    scratch = tempfile.TemporaryDirectory(prefix="smp_refine-")
     if a.subspace:
         names = [n.strip() for n in a.subspace.split(",") if n.strip()]
         unknown = [n for n in names if n not in SUBSPACE_SCALES]
@@ -179,6 +223,10 @@ def main(argv: list[str] | None = None) -> int:
         subspace = subspace_from_flight(
             a.primitive, theta0, names, 1000, a.episode_s, halts, a.cost_from, a.handover
         )
+        if any(n in DIRECT_NAMES for n in names):
+            primitive = with_direct_readout(a.primitive, Path(scratch.name))
+            policy = SmpPolicy(SmpConfig(load_path=str(primitive)))
+            theta0 = subspace.theta0
         x0, sigma0 = np.zeros(subspace.dim), a.sigma0
     else:
         x0, sigma0 = theta0, a.sigma0 * (float(np.sqrt(np.mean(theta0**2))) or 1e-3)
@@ -197,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     mapper = pool.map if pool is not None else map
 
     def mean_costs(thetas: list[np.ndarray], seeds: list[int]) -> list[float]:
-        jobs = [(a.primitive, to_theta(th), sd, a.episode_s, halts, a.cost_from, a.handover)
+        jobs = [(primitive, to_theta(th), sd, a.episode_s, halts, a.cost_from, a.handover)
                 for th in thetas for sd in seeds]  # fmt: skip
         flat = list(mapper(_episode_job, jobs))
         return [float(np.mean(flat[i * len(seeds) : (i + 1) * len(seeds)]))
@@ -224,10 +272,10 @@ def main(argv: list[str] | None = None) -> int:
     final_x = best_x if fixed else opt.mean
     refined = to_theta(final_x)
     seeds = parse_seeds(a.eval_seeds)
-    before = test_rmse(a.primitive, theta0, seeds)
-    after = test_rmse(a.primitive, refined, seeds)
-    air_before = test_rmse(a.primitive, theta0, seeds, a.handover) if a.handover > 0 else None
-    air_after = test_rmse(a.primitive, refined, seeds, a.handover) if a.handover > 0 else None
+    before = test_rmse(primitive, theta0, seeds)
+    after = test_rmse(primitive, refined, seeds)
+    air_before = test_rmse(primitive, theta0, seeds, a.handover) if a.handover > 0 else None
+    air_after = test_rmse(primitive, refined, seeds, a.handover) if a.handover > 0 else None
     if pool is not None:
         pool.shutdown()
     report = {
@@ -251,6 +299,7 @@ def main(argv: list[str] | None = None) -> int:
         policy.primitive.set_params(refined)
         policy.primitive.save(a.out)
         report["saved"] = str(a.out)
+    scratch.cleanup()
     print(json.dumps(report, indent=1))
     return 0
 

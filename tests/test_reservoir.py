@@ -128,6 +128,45 @@ def test_save_load_round_trip_bit_exact(tmp_path) -> None:
         assert res.step(u).tobytes() == loaded.step(u).tobytes()
 
 
+def test_direct_readout_adds_w_direct_on_scaled_inputs_and_one(tmp_path) -> None:
+    """y = W_out r + W_direct [u * scale; 1]; off by default, and switching it on with
+    W_direct = 0 changes nothing; the weights survive save/load, a file without them is
+    rejected."""
+    kw = dict(n_units=12, n_inputs=3, n_outputs=2, state_noise=0.0)
+    plain, direct = make(3, **kw), make(3, **kw)
+    rng = np.random.default_rng(2)
+    w_out = rng.normal(size=(2, 12))
+    plain.W_out[:] = direct.W_out[:] = w_out
+    direct.W_direct[:] = rng.normal(size=(2, 4))  # ignored until switched on
+    u, scale = np.array([0.3, -0.2, 0.5]), np.array([1 / 3, 1.0, 1 / 5])
+    assert plain.step(u, scale).tobytes() == direct.step(u, scale).tobytes()
+    direct.enable_direct_readout()
+    assert direct.config.direct_readout and not plain.config.direct_readout
+    y_plain, y_direct = plain.step(u, scale).copy(), direct.step(u, scale).copy()
+    np.testing.assert_array_equal(plain.r, direct.r)  # the reservoir itself is untouched
+    expected = w_out @ direct.r + direct.W_direct @ np.append(u * scale, 1.0)
+    np.testing.assert_allclose(y_direct, expected, rtol=1e-12)
+    assert not np.allclose(y_direct, y_plain)
+
+    path = direct.save(tmp_path / "direct.npz")
+    loaded = Reservoir.load(path, np.random.default_rng(0))
+    assert loaded.config.direct_readout
+    assert loaded.W_direct.tobytes() == direct.W_direct.tobytes()
+    with np.load(path) as d:
+        arrays = {k: d[k] for k in d.files if k != "W_direct"}
+    _write(tmp_path / "no_direct.npz", **arrays)
+    with pytest.raises(ReservoirFileError, match="W_direct is missing"):
+        Reservoir.load(tmp_path / "no_direct.npz", np.random.default_rng())
+    _write(tmp_path / "bad_direct.npz", **arrays, W_direct=np.zeros((2, 3)))
+    with pytest.raises(ReservoirFileError, match=r"W_direct has shape \(2, 3\)"):
+        Reservoir.load(tmp_path / "bad_direct.npz", np.random.default_rng())
+    # a plain file has no W_direct array and loads with zeros
+    plain_path = plain.save(tmp_path / "plain.npz")
+    with np.load(plain_path) as d:
+        assert "W_direct" not in d.files
+    assert not Reservoir.load(plain_path, np.random.default_rng()).W_direct.any()
+
+
 def test_save_keeps_suffix(tmp_path) -> None:
     path = make(0, n_units=5).save(tmp_path / "weights.smp")
     assert path.exists() and path.name == "weights.smp"

@@ -56,3 +56,29 @@ def test_save_load_fly_frozen(tmp_path) -> None:
     assert np.all([ph is Phase.TESTING for ph in log.phase])
     assert np.sqrt(np.mean((log.altitude[-30 * 36 :] - 1.0) ** 2)) < 0.25
     assert np.array_equal(w_before, loaded.W_out)  # frozen: no learning happened
+
+
+def test_direct_readout_joins_the_params_and_flies_after_load(tmp_path) -> None:
+    """enable_direct_readout: the same commands at W_direct = 0; get/set_params then carry
+    W_out and W_direct; a wrong length names both shapes; save -> load flies the same."""
+    cfg = hover_config(n_units=20, washout_steps=0, learning_s=0.0, testing_s=5.0)
+    a = SensorimotorPrimitive(cfg, np.random.default_rng(5))
+    b = SensorimotorPrimitive(cfg, np.random.default_rng(5))
+    w = np.random.default_rng(6).normal(0.0, 0.01, 20)
+    a.set_params(w)
+    b.set_params(w)
+    b.enable_direct_readout()
+    assert b.config.reservoir.direct_readout and b.config.reservoir == b.reservoir.config
+    inputs = np.array([1.0, 0.2, -0.5])
+    assert a.step(inputs)[0] == b.step(inputs)[0]
+    theta = b.get_params()
+    assert theta.shape == (24,) and np.array_equal(theta[:20], w) and not theta[20:].any()
+    theta[20:] = (-0.01, 0.0, 0.0, 0.02)  # thrust -0.01 per (scaled) p, +0.02 constant
+    b.set_params(theta)
+    cmd_a, cmd_b = a.step(inputs)[0], b.step(inputs)[0]
+    assert abs(cmd_b - cmd_a - (-0.01 * inputs[0] / cfg.input_scales[0] + 0.02)) < 1e-12
+    with pytest.raises(ValueError, match=r"24 parameters \(W_out \(1, 20\) \+ W_direct"):
+        b.set_params(np.zeros(20))
+    loaded = SensorimotorPrimitive.load(b.save(tmp_path / "direct.npz"), np.random.default_rng(7))
+    assert np.array_equal(loaded.get_params(), theta)
+    assert loaded.config == b.config

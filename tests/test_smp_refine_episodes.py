@@ -90,6 +90,31 @@ def test_subspace_bias_direction_lifts_the_blank_primitive(blank_primitive):
     assert held < 0.5 * sink
 
 
+def test_direct_subspace_directions_are_a_pd_law_on_the_inputs(blank_primitive, tmp_path):
+    """in_alt / in_vel act through the direct readout (W_direct, 0 in the EH primitive): c = 1
+    adds 0.02 thrust per metre below the setpoint and -0.01 per m/s of climb, whatever the
+    states. Handed over in a hover, the blank primitive (thrust 0.6, below hover) with c =
+    (5, 5) settles ~0.27 m low instead of sinking to the ground."""
+    from smp_refine import SUBSPACE_SCALES, subspace_from_flight, with_direct_readout
+
+    names = ["bias", "in_alt", "in_vel"]
+    sub = subspace_from_flight(blank_primitive, np.zeros(20), names, 7, 15.0, (), 10.0, 14.9)
+    assert sub.names == tuple(names) and sub.theta0.shape == (24,) and not sub.theta0.any()
+    assert not sub.basis[0, 20:].any() and not sub.basis[1:, :20].any()
+    direct = with_direct_readout(blank_primitive, tmp_path)
+    policy = SmpPolicy(SmpConfig(load_path=str(direct)))
+    policy.primitive.set_params(sub.theta([0.0, 1.0, 1.0]))
+    scales = policy.primitive.config.input_scales
+    prim = policy.primitive
+    agl, climb = 1.5, 0.4  # 0.5 m low, climbing at 0.4 m/s
+    y = prim.reservoir.W_direct @ np.array([agl / scales[0], climb / scales[1], 0.0, 1.0])
+    expected = SUBSPACE_SCALES["in_alt"] * (2.0 - agl) - SUBSPACE_SCALES["in_vel"] * climb
+    assert y[0] == pytest.approx(expected, abs=1e-12)
+    sink = episode_cost(direct, sub.theta0, 7, 25.0, (), 20.0, handover_s=15.0)
+    held = episode_cost(direct, sub.theta([0.0, 5.0, 5.0]), 7, 25.0, (), 20.0, 15.0)
+    assert held < 0.5 * sink and 0.15 < held < 0.4
+
+
 def test_refine_main_with_a_subspace_and_fixed_seeds_reports_and_saves(blank_primitive, capsys):
     """smp_refine end to end (one update, in process): the report names the subspace
     coordinates, counts the baseline episode of --train-seeds fixed, and --out saves W_out =

@@ -27,7 +27,7 @@ class ReservoirConfig:
     """Leaky-integrator echo-state network (paper eq. in IV.B).
 
     dx = lambda W_res r + W_in u + W_f z + W_bias;  x <- (1 - tau) x + tau dx;
-    r = tanh(x) + nu_state;  y_i = W_out_i r.
+    r = tanh(x) + nu_state;  y_i = W_out_i r  (+ W_direct_i [u; 1] if ``direct_readout``).
     """
 
     n_units: int = 100
@@ -62,6 +62,12 @@ class ReservoirConfig:
     state_noise: float = 0.1
     """Half-width of the uniform state noise nu_state (paper: 0.1; code: 0.01-0.05). It
     regularises the readout and keeps the reservoir from locking into autonomous oscillation."""
+    direct_readout: bool = False
+    """Also read out the inputs: y = W_out r + W_direct [u; 1] (the standard ESN readout on
+    [1; u; r], Lukosevicius 2012), with u the scaled inputs. Off (the paper's y = W_out r) for
+    EH, which learns W_out only. A policy search turns it on with W_direct = 0, i.e. starting at
+    the EH primitive itself, to give the readout a path that bypasses the reservoir's leak: the
+    states low-pass the inputs over 1/tau ticks, too slowly to carry a stiff position gain."""
 
     def __post_init__(self) -> None:
         _check(self.n_units >= 1, "n_units must be >= 1")

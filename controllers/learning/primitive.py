@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -106,12 +107,33 @@ class SensorimotorPrimitive:
     # -- parameters as a flat vector (policy search) ---------------------------------------------
 
     def get_params(self) -> np.ndarray:
-        return self.reservoir.W_out.ravel().copy()
+        """W_out flattened, followed by W_direct flattened if the direct readout is on."""
+        res = self.reservoir
+        if not res.config.direct_readout:
+            return res.W_out.ravel().copy()
+        return np.concatenate([res.W_out.ravel(), res.W_direct.ravel()])
 
     def set_params(self, theta: np.ndarray) -> None:
-        self.reservoir.W_out[...] = np.asarray(theta, dtype=float).reshape(
-            self.reservoir.W_out.shape
-        )
+        res = self.reservoir
+        theta = np.asarray(theta, dtype=float).ravel()
+        n_out = res.W_out.size
+        n_all = n_out + (res.W_direct.size if res.config.direct_readout else 0)
+        if theta.size != n_all:
+            raise ValueError(
+                f"expected {n_all} parameters (W_out {res.W_out.shape}"
+                + (f" + W_direct {res.W_direct.shape}" if n_all > n_out else "")
+                + f"), got {theta.size}"
+            )
+        res.W_out[...] = theta[:n_out].reshape(res.W_out.shape)
+        if n_all > n_out:
+            res.W_direct[...] = theta[n_out:].reshape(res.W_direct.shape)
+
+    def enable_direct_readout(self) -> None:
+        """Add the readout of the scaled inputs [u; 1] (``ReservoirConfig.direct_readout``),
+        at W_direct = 0 so the primitive flies as before; ``get_params`` then includes it. For
+        policy search and regression: EH goes on learning W_out only."""
+        self.reservoir.enable_direct_readout()
+        self.config = replace(self.config, reservoir=self.reservoir.config)
 
     # -- persistence ------------------------------------------------------------------------------
 

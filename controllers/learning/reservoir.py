@@ -3,7 +3,7 @@
     dx_t    = lambda W_res r_t + W_in u_t + W_f z_t + W_bias
     x_{t+1} = (1 - tau) x_t + tau dx_t
     r_{t+1} = tanh(x_{t+1}) + nu_state,      nu_state ~ U(-a, a)
-    y_{t+1} = W_out r_{t+1}
+    y_{t+1} = W_out r_{t+1}                  (+ W_direct [u_t; 1] with ``direct_readout``)
 
 z_t is the efference copy of the readout fed back into the reservoir. By default it is the clean
 readout y_t; a learner that adds exploration noise sets it to the *noisy* readout with
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -90,6 +91,8 @@ class Reservoir:
         self.W_f = rng.uniform(-config.feedback_scale, config.feedback_scale, (n, y))
         self.W_bias = config.bias_scale * rng.uniform(-1.0, 1.0, n)
         self.W_out = np.zeros((y, n))
+        self.W_direct = np.zeros((y, u + 1))
+        """Readout weights on [u; 1], read only with ``config.direct_readout`` (zero from EH)."""
         self.x = np.zeros(n)
         self.y = np.zeros(y)
         self.refresh()  # creates r and z_fb (views of the stacked step vector)
@@ -122,9 +125,11 @@ class Reservoir:
         self._tmp = np.empty(n)
         self._one_minus_tau = 1.0 - c.tau
         self._noise_lo, self._noise_hi = -c.state_noise, c.state_noise
+        self._direct = c.direct_readout
 
     def step(self, u: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
-        """Advance one step with input u (U,); returns the clean readout y = W_out r (Y,).
+        """Advance one step with input u (U,); returns the clean readout y = W_out r (Y,)
+        (+ W_direct [u; 1] with ``config.direct_readout``).
 
         ``scale``: optional per-input factors, u * scale written straight into the step vector
         (what a primitive's input scaling needs, in one numpy call instead of two).
@@ -144,8 +149,17 @@ class Reservoir:
         if self._noise_hi > 0.0:
             r += self.rng.uniform(self._noise_lo, self._noise_hi, r.shape[0])
         np.dot(self.W_out, r, out=self.y)
+        if self._direct:
+            wd = self.W_direct
+            self.y += wd[:, :-1] @ self._u_view + wd[:, -1]
         self.z_fb[:] = self.y
         return self.y
+
+    def enable_direct_readout(self) -> None:
+        """Switch on the readout of [u; 1] (``config.direct_readout``) with W_direct as it is
+        (zero unless set): the outputs do not change until W_direct does."""
+        self.config = replace(self.config, direct_readout=True)
+        self._direct = True
 
     def set_feedback(self, z: np.ndarray | float) -> None:
         """What the readout feedback W_f z will see on the next step (the efference copy)."""
@@ -206,6 +220,8 @@ class Reservoir:
         path = Path(path)
         arrays: dict[str, np.ndarray] = {name: getattr(self, name) for name in _WEIGHTS}
         arrays["lam"] = np.array(self.lam)
+        if self.config.direct_readout:
+            arrays["W_direct"] = self.W_direct
         if include_state:
             arrays.update({name: getattr(self, name) for name in _STATE})
         arrays["config_json"] = np.array(to_json(self.config))
@@ -240,7 +256,9 @@ class Reservoir:
                 config = from_json(ReservoirConfig, str(data["config_json"]))
             except (ValueError, TypeError, json.JSONDecodeError) as exc:
                 raise ReservoirFileError(f"{path}: bad configuration: {exc}") from exc
-            known = {*_WEIGHTS, *_STATE, "lam"}
+            if config.direct_readout and "W_direct" not in files:
+                raise ReservoirFileError(f"{path}: direct_readout is set but W_direct is missing")
+            known = {*_WEIGHTS, *_STATE, "lam", "W_direct"}
             arrays = {name: np.array(data[name], dtype=float) for name in files & known}
         n, u, y = config.n_units, config.n_inputs, config.n_outputs
         shapes = {
@@ -249,6 +267,7 @@ class Reservoir:
             "W_f": (n, y),
             "W_bias": (n,),
             "W_out": (y, n),
+            "W_direct": (y, u + 1),
             "lam": (),
             "x": (n,),
             "r": (n,),
@@ -268,6 +287,7 @@ class Reservoir:
         for name in _WEIGHTS:
             setattr(self, name, arrays[name])
         self.lam = float(arrays["lam"])
+        self.W_direct = arrays["W_direct"] if config.direct_readout else np.zeros((y, u + 1))
         self.x = arrays.get("x", np.zeros(n))
         self.r = arrays.get("r", np.tanh(self.x))
         self.z_fb = arrays.get("z_fb", np.zeros(y))
