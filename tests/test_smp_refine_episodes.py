@@ -117,8 +117,9 @@ def test_direct_subspace_directions_are_a_pd_law_on_the_inputs(blank_primitive, 
 
 def test_refine_main_with_a_subspace_and_fixed_seeds_reports_and_saves(blank_primitive, capsys):
     """smp_refine end to end (one update, in process): the report names the subspace
-    coordinates, counts the baseline episode of --train-seeds fixed, and --out saves W_out =
-    the refined weights."""
+    coordinates, counts the baseline episode of --train-seeds fixed, and --out saves the
+    refined readout: W_out = the blank one plus c_bias x its direction, and W_direct (the
+    in_alt direction switched the direct readout on) = c_in_alt x its row."""
     import json
 
     from smp_refine import main
@@ -127,12 +128,15 @@ def test_refine_main_with_a_subspace_and_fixed_seeds_reports_and_saves(blank_pri
     code = main([
         str(blank_primitive), "--episode-s", "18", "--handover", "12", "--halts", "14:2",
         "--cost-from", "12", "--updates", "1", "--population", "2", "--train-seeds", "fixed",
-        "--subspace", "bias", "--eval-seeds", "100-100", "--out", str(out),
+        "--subspace", "bias,in_alt", "--eval-seeds", "100-100", "--out", str(out),
     ])  # fmt: skip
     assert code == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report["subspace"]) == {"bias"} and report["episodes"] == 4
+    assert set(report["subspace"]) == {"bias", "in_alt"} and report["episodes"] == 4
     assert report["train_seeds"] == "fixed" and report["airborne_ratio"] is not None
-    saved = SmpPolicy(SmpConfig(load_path=str(out))).primitive.get_params()
-    bias_moved = report["subspace"]["bias"] != 0.0
-    assert np.any(saved != 0.0) == bias_moved  # the blank primitive plus c_bias x direction
+    saved = SmpPolicy(SmpConfig(load_path=str(out))).primitive
+    assert saved.config.reservoir.direct_readout
+    theta = saved.get_params()
+    assert theta.shape == (24,)
+    assert np.any(theta[:20] != 0.0) == (report["subspace"]["bias"] != 0.0)
+    assert np.any(theta[20:] != 0.0) == (report["subspace"]["in_alt"] != 0.0)
