@@ -186,9 +186,7 @@ def compare_trees(args: argparse.Namespace, fly_args: list[str]) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
-    )
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("run_dir", type=Path, help="sitl run directory (vehicle.tlog, controller.csv)")
     ap.add_argument("--trees", nargs="+", help="source trees to compare side by side")
     ap.add_argument("--repeat", type=int, default=1)

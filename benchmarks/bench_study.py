@@ -72,12 +72,8 @@ def compare_trees(trees: list[str], scenario: str, seeds: list[int]) -> dict:
                 for proc in procs:
                     out, _ = proc.communicate()
                     runs.append(json.loads(out.strip().splitlines()[-1]))
-    mean = {
-        t: sum(r["wall_s"] for r in runs if r["tree"] == t) / (2 * len(seeds)) for t in trees
-    }
-    same = all(
-        len({json.dumps(r["result"]) for r in runs if r["seed"] == s}) == 1 for s in seeds
-    )
+    mean = {t: sum(r["wall_s"] for r in runs if r["tree"] == t) / (2 * len(seeds)) for t in trees}
+    same = all(len({json.dumps(r["result"]) for r in runs if r["seed"] == s}) == 1 for s in seeds)
     return {
         "scenario": scenario, "seeds": seeds, "runs": runs, "mean_wall_per_run_s": mean,
         "ratio_to_first": mean[trees[1]] / mean[trees[0]], "same_results": same,

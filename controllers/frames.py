@@ -53,4 +53,3 @@ def tilt_rad(roll: float, pitch: float) -> float:
     """Angle between body down axis and NED down [rad]."""
     c = math.cos(roll) * math.cos(pitch)
     return math.acos(max(-1.0, min(1.0, c)))
-

@@ -99,8 +99,9 @@ def test_offboard_needs_signal_one_setpoint_suffices_and_expires():
     assert s.cmd(176, OFFBOARD) == MAV_RESULT_TEMPORARILY_REJECTED
 
 
-@pytest.mark.parametrize(("action", "expected"), [(5, FlightMode.HOLD), (0, FlightMode.HOLD),
-                                                  (4, FlightMode.LAND)])
+@pytest.mark.parametrize(
+    ("action", "expected"), [(5, FlightMode.HOLD), (0, FlightMode.HOLD), (4, FlightMode.LAND)]
+)
 def test_offboard_loss_failsafe(action, expected):
     s = Sim(COM_OBL_RC_ACT=action)
     s.c.handle_setpoint(s.now, thrust_sp(0.66))

@@ -359,7 +359,6 @@ def test_run_sweep_pins_its_workers(monkeypatch, tmp_path):
     assert all(r["cpus"] == sorted(os.sched_getaffinity(0)) for r in results)
 
 
-
 def test_read_csv_columns_fast_table_on_a_real_truth_log(tmp_path):
     """A truth.csv as the vehicle writes it, cut mid-row as a killed vehicle leaves it."""
     rng = np.random.default_rng(3)

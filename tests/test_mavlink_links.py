@@ -128,12 +128,21 @@ def test_framer_bytes_equal_pymavlink(key):
         mav.signing.sign_outgoing = True
         mav.signing.timestamp = 5000
     cases = [
-        (32, (1234, 1.0, 2.0, -3.0, 0.1, 0.2, 0.0),
-         mavlink.MAVLink_local_position_ned_message(1234, 1.0, 2.0, -3.0, 0.1, 0.2, 0.0)),
-        (0, (393216, 2, 12, 129, 4, 3),
-         mavlink.MAVLink_heartbeat_message(2, 12, 129, 393216, 4, 3)),
-        (31, (5, 1.0, 0.0, 0.0, 0.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 0.0),
-         mavlink.MAVLink_attitude_quaternion_message(5, 1, 0, 0, 0, 0.1, 0.2, 0.3, [0, 0, 0, 0])),
+        (
+            32,
+            (1234, 1.0, 2.0, -3.0, 0.1, 0.2, 0.0),
+            mavlink.MAVLink_local_position_ned_message(1234, 1.0, 2.0, -3.0, 0.1, 0.2, 0.0),
+        ),
+        (
+            0,
+            (393216, 2, 12, 129, 4, 3),
+            mavlink.MAVLink_heartbeat_message(2, 12, 129, 393216, 4, 3),
+        ),
+        (
+            31,
+            (5, 1.0, 0.0, 0.0, 0.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 0.0),
+            mavlink.MAVLink_attitude_quaternion_message(5, 1, 0, 0, 0, 0.1, 0.2, 0.3, [0, 0, 0, 0]),
+        ),
         (253, (4, b"hello", 0, 0), mavlink.MAVLink_statustext_message(4, b"hello", 0, 0)),
     ]
     for msg_id, values, ref in cases:
@@ -172,8 +181,10 @@ def test_signed_vehicle_accepts_signed_refuses_unsigned_and_wrong_key():
     st = QuadrotorFdm().state()
     for m, cmd in ((unsigned, 31001), (wrong, 31002), (good, 31003)):
         gcs.sendto(arm_cmd(m, cmd), ("127.0.0.1", port))
-    gcs.sendto(mavlink.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 3.0, 9).pack(unsigned),
-               ("127.0.0.1", port))
+    gcs.sendto(
+        mavlink.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 3.0, 9).pack(unsigned),
+        ("127.0.0.1", port),
+    )
     time.sleep(0.01)
     srv.poll(now)
     srv.commander.update(now, st, False)

@@ -319,8 +319,10 @@ def test_offboard_loss_to_land_then_disarm():
         b.command(400, (1, NAN, NAN, NAN, NAN, NAN, NAN))
         assert b.command(176, OFFBOARD_P)[0].result == 0
         t_stop = b.now + 1.5
-        b.tick(round(1.5 / DT), on_tick=lambda bb, g: bb.now < t_stop and bb.gcs.send(
-            _att_target(thrust=0.66)))
+        b.tick(
+            round(1.5 / DT),
+            on_tick=lambda bb, g: bb.now < t_stop and bb.gcs.send(_att_target(thrust=0.66)),
+        )
         b.tick(round(1.2 / DT))
         assert b.commander.mode is FlightMode.LAND
         b.tick(round(20 / DT))
@@ -402,7 +404,11 @@ def test_ping_and_timesync_answered(bench):
     got = bench.tick()
     ping = _of(got, "PING")[0]
     assert (ping.time_usec, ping.seq, ping.target_system, ping.target_component) == (
-        123456, 7, GCS_SYS, GCS_COMP)
+        123456,
+        7,
+        GCS_SYS,
+        GCS_COMP,
+    )
     ts = _of(got, "TIMESYNC")[0]
     assert (ts.ts1 == 987654321 and ts.tc1 == int(bench.now * 1e9) - int(DT * 1e9)) or ts.tc1 > 0
 
@@ -410,8 +416,9 @@ def test_ping_and_timesync_answered(bench):
 def test_nan_setpoints_rejected_never_reach_fdm(bench):
     bench.gcs.send(_att_target(q=(NAN, 0, 0, 0)))
     bench.gcs.send(_att_target(thrust=NAN))
-    bench.gcs.send(mavlink.MAVLink_set_attitude_target_message(
-        0, 1, 1, 128, (1, 0, 0, 0), NAN, 0, 0, 0.5))
+    bench.gcs.send(
+        mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 128, (1, 0, 0, 0), NAN, 0, 0, 0.5)
+    )
     bench.tick()
     assert bench.server.stats["setpoints_rejected"] == 3
     assert bench.server.setpoints_received() == 0

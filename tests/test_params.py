@@ -23,8 +23,18 @@ def test_px4_defaults_present_and_typed():
     assert p["MAV_SYS_ID"] == 1
     assert p.spec("COM_OBL_RC_ACT").param_type == MAV_PARAM_TYPE_INT32
     assert p.spec("MPC_LAND_SPEED").param_type == MAV_PARAM_TYPE_REAL32
-    for name in ("SIM_BARO_RND", "SIM_GPS_NOISE", "SIM_ACC_RND", "SIM_GYR_RND", "SIM_WIND_N",
-                 "SIM_WIND_E", "SIM_WIND_D", "MPC_THR_HOVER", "COM_DISARM_LAND", "NAV_DLL_ACT"):
+    for name in (
+        "SIM_BARO_RND",
+        "SIM_GPS_NOISE",
+        "SIM_ACC_RND",
+        "SIM_GYR_RND",
+        "SIM_WIND_N",
+        "SIM_WIND_E",
+        "SIM_WIND_D",
+        "MPC_THR_HOVER",
+        "COM_DISARM_LAND",
+        "NAV_DLL_ACT",
+    ):
         assert name in p
     assert all(len(n) <= 16 for n in p)
     assert len(set(p.names())) == len(p)

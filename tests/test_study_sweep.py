@@ -10,7 +10,12 @@ from toml_text import tiny_smp_scenario
 
 from harness.cli import main as sitl_main
 
-SCENARIO = tiny_smp_scenario("smp_tiny", 6.0, 3.0, noise_free=True, tail="""
+SCENARIO = tiny_smp_scenario(
+    "smp_tiny",
+    6.0,
+    3.0,
+    noise_free=True,
+    tail="""
 [[events]]
 t_s = 4.5
 duration_s = 0.5
@@ -18,7 +23,8 @@ type = "controller_pause"
 
 [[criteria]]
 expr = "rmse_alt_m < 10 over [4, 6]"
-""")
+""",
+)
 
 
 @pytest.mark.slow

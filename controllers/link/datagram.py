@@ -28,6 +28,7 @@ except Exception:  # pragma: no cover - without fastcrc
         """MAVLink's CRC-16/MCRF4XX of ``buf``."""
         return x25crc(buf).crc
 
+
 _MAGIC_V2 = 0xFD
 _HEADER_V2 = 10
 

@@ -140,9 +140,7 @@ class ParameterTable:
         if spec.param_type == MAV_PARAM_TYPE_INT32 and value != math.floor(value):
             raise ParamError(f"{name}: integer parameter, got {value:g}")
         if not spec.min_value <= value <= spec.max_value:
-            raise ParamError(
-                f"{name}: {value:g} outside [{spec.min_value:g}, {spec.max_value:g}]"
-            )
+            raise ParamError(f"{name}: {value:g} outside [{spec.min_value:g}, {spec.max_value:g}]")
         return value
 
     def set(self, name: str, value: float) -> float:
@@ -200,11 +198,22 @@ OBL_ACT_DISARM = 7
 PX4_DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     # --- commander -------------------------------------------------------------------------
     _f("COM_OF_LOSS_T", 1.0, 0.0, 60.0, "Offboard signal lost at this setpoint age", "s"),
-    _i("COM_OBL_RC_ACT", 0, 0, 7,
-       "Offboard loss action: 0 Position, 1 Altitude, 2 Manual (all -> Hold without RC), "
-       "3 Return (flown as Land), 4 Land, 5 Hold, 6 Terminate, 7 Disarm"),
-    _f("COM_DISARM_PRFLT", 10.0, -1.0, 20.0,
-       "Auto-disarm after this time armed on the ground without take-off (<= 0 disables)", "s"),
+    _i(
+        "COM_OBL_RC_ACT",
+        0,
+        0,
+        7,
+        "Offboard loss action: 0 Position, 1 Altitude, 2 Manual (all -> Hold without RC), "
+        "3 Return (flown as Land), 4 Land, 5 Hold, 6 Terminate, 7 Disarm",
+    ),
+    _f(
+        "COM_DISARM_PRFLT",
+        10.0,
+        -1.0,
+        20.0,
+        "Auto-disarm after this time armed on the ground without take-off (<= 0 disables)",
+        "s",
+    ),
     _f("COM_DISARM_LAND", 2.0, -1.0, 20.0, "Auto-disarm after landing (<= 0 disables)", "s"),
     _f("COM_RC_LOSS_T", 0.5, 0.0, 35.0, "Manual control (MANUAL_CONTROL) lost after this age", "s"),
     _i("NAV_RCL_ACT", 2, 0, 6, "Manual control loss: 0 none, 1 Hold, 2 Return (=Land), 3 Land"),
@@ -216,8 +225,13 @@ PX4_DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     # --- multicopter position control (our internal HOLD/LAND/TAKEOFF controller) ----------
     _f("MPC_THR_HOVER", 0.63, 0.1, 0.9, "Hover thrust (initial value of the online estimate)"),
     _i("MPC_USE_HTE", 1, 0, 1, "Estimate hover thrust online"),
-    _f("MPC_THR_MIN", 0.4, 0.0, 0.9,
-       "Thrust at the edge of the aircraft's dead band (no lift below)"),
+    _f(
+        "MPC_THR_MIN",
+        0.4,
+        0.0,
+        0.9,
+        "Thrust at the edge of the aircraft's dead band (no lift below)",
+    ),
     _f("MPC_THR_MAX", 1.0, 0.0, 1.0, "Maximum collective thrust in auto modes"),
     _f("MPC_LAND_SPEED", 0.7, 0.2, 5.0, "Landing descent speed", "m/s"),
     _f("MPC_Z_VEL_MAX_UP", 3.0, 0.5, 8.0, "Maximum climb rate in auto modes", "m/s"),

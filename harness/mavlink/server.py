@@ -186,9 +186,7 @@ class VehicleServer:
         self.framer = Framer(system_id, component_id, signing_key)
         #: PX4 or ArduPilot dialect (harness.autopilot.conventions), from the commander
         self.conventions = self.commander.conventions
-        self.scheduler = StreamScheduler(
-            self.conventions.default_intervals(tm.DEFAULT_INTERVALS_S)
-        )
+        self.scheduler = StreamScheduler(self.conventions.default_intervals(tm.DEFAULT_INTERVALS_S))
         self._last_burst_had_clock = False
         self.telemetry = TelemetryEncoder(self.framer, self.commander, self.stats)
         self._replies: list[bytes] = []
@@ -424,9 +422,7 @@ class VehicleServer:
         def axis(v: int, invalid: float) -> float:
             return invalid if v == _INT16_MAX else v / 1000.0
 
-        sp = ManualSetpoint(
-            x=axis(m.x, 0.0), y=axis(m.y, 0.0), z=axis(m.z, 0.5), r=axis(m.r, 0.0)
-        )
+        sp = ManualSetpoint(x=axis(m.x, 0.0), y=axis(m.y, 0.0), z=axis(m.z, 0.5), r=axis(m.r, 0.0))
         ok = self.commander.handle_setpoint(self._now_s, sp)
         return self._count_setpoint(ok, None)
 

@@ -229,9 +229,19 @@ class TelemetryEncoder:
         self.battery_current_a = 0.0
         self._last_batt_t: float | None = None
         self.uid = 0x534D505349544C31  # "SMPSITL1"
-        self._t = {m: message_type(m) for m in (*BURST_ORDER, PING, TIMESYNC, COMMAND_ACK,
-                                                  STATUSTEXT, PARAM_VALUE, MESSAGE_INTERVAL,
-                                                  FILE_TRANSFER_PROTOCOL)}
+        self._t = {
+            m: message_type(m)
+            for m in (
+                *BURST_ORDER,
+                PING,
+                TIMESYNC,
+                COMMAND_ACK,
+                STATUSTEXT,
+                PARAM_VALUE,
+                MESSAGE_INTERVAL,
+                FILE_TRANSFER_PROTOCOL,
+            )
+        }
         self._encoders = {
             HEARTBEAT: self._heartbeat,
             AUTOPILOT_VERSION: self._autopilot_version,
@@ -310,8 +320,15 @@ class TelemetryEncoder:
         conv = c.conventions  # PX4 or ArduPilot: autopilot id, mode encoding, base_mode flags
         mode, number = c.mode, c.mode_number
         base = conv.base_mode(mode, number) | (MODE_FLAG_SAFETY_ARMED if c.armed else 0)
-        return self.framer.pack(self._t[HEARTBEAT], conv.custom_mode(mode, number), 2,
-                                conv.mav_autopilot, base, c.system_status, 3)
+        return self.framer.pack(
+            self._t[HEARTBEAT],
+            conv.custom_mode(mode, number),
+            2,
+            conv.mav_autopilot,
+            base,
+            c.system_status,
+            3,
+        )
 
     def _autopilot_version(self, now_s, tb_ms, t_us, st):
         zeros8 = (0,) * 8
@@ -333,8 +350,22 @@ class TelemetryEncoder:
 
     def _sys_status(self, now_s, tb_ms, t_us, st):
         c = self.commander
-        present = (S_GYRO | S_ACCEL | S_MAG | S_BARO | S_GPS | S_RATE_CTRL | S_ATT_CTRL | S_YAW_POS
-                   | S_Z_CTRL | S_XY_CTRL | S_MOTORS | S_AHRS | S_BATTERY | S_PREARM)
+        present = (
+            S_GYRO
+            | S_ACCEL
+            | S_MAG
+            | S_BARO
+            | S_GPS
+            | S_RATE_CTRL
+            | S_ATT_CTRL
+            | S_YAW_POS
+            | S_Z_CTRL
+            | S_XY_CTRL
+            | S_MOTORS
+            | S_AHRS
+            | S_BATTERY
+            | S_PREARM
+        )
         if self.rangefinder is not None:
             present |= S_LASER
         enabled = present & ~S_MOTORS

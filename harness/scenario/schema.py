@@ -676,7 +676,13 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
         data.get("vehicle", {}),
         ("vehicle",),
         (
-            "aircraft", "clock", "speed", "physics_hz", "control_hz", "noise_free", "params",
+            "aircraft",
+            "clock",
+            "speed",
+            "physics_hz",
+            "control_hz",
+            "noise_free",
+            "params",
             "flavor",
         ),
     )

@@ -18,9 +18,10 @@ _ISA_EXPONENT = 5.255877
 
 def isa_pressure_pa(alt_msl_m: float) -> float:
     """ISA troposphere pressure at a geopotential altitude (good to well below 11 km)."""
-    return SEA_LEVEL_PRESSURE_PA * (
-        1.0 - LAPSE_RATE_K_PER_M * alt_msl_m / SEA_LEVEL_TEMPERATURE_K
-    ) ** _ISA_EXPONENT
+    return (
+        SEA_LEVEL_PRESSURE_PA
+        * (1.0 - LAPSE_RATE_K_PER_M * alt_msl_m / SEA_LEVEL_TEMPERATURE_K) ** _ISA_EXPONENT
+    )
 
 
 @dataclass(slots=True)
