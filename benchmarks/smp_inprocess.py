@@ -183,15 +183,20 @@ def parse_seeds(text: str) -> list[int]:
 
 def apply_sets(cfg: SmpConfig, items: list[str]) -> SmpConfig:
     """``--set FIELD=VALUE`` overrides of an SmpConfig: ``a:b:c`` is a tuple of floats, else
-    the value takes the field's current type (float when it is ``None``)."""
+    the value takes the field's current type (float when it is ``None``; a flag: 0/1, true/false)."""
     for item in items:
         k, v = item.split("=", 1)
         cur = getattr(cfg, k)
-        val = (
-            tuple(float(x) for x in v.split(":"))
-            if ":" in v
-            else (type(cur)(v) if cur is not None else float(v))
-        )
+        if isinstance(cur, bool):
+            if v.lower() not in ("0", "1", "true", "false"):
+                raise SystemExit(f"--set {item}: {k} is a flag, give 0/1 or true/false")
+            val = v.lower() in ("1", "true")
+        else:
+            val = (
+                tuple(float(x) for x in v.split(":"))
+                if ":" in v
+                else (type(cur)(v) if cur is not None else float(v))
+            )
         cfg = replace(cfg, **{k: val})
     return cfg
 

@@ -147,3 +147,34 @@ def test_fly_smp_weight_norm_bound_reaches_the_learner_and_holds_the_readout() -
     bound = 0.5 * free
     held = learned_norm(bound)
     assert held <= bound * 1.01 < free
+
+
+def test_fly_smp_direct_readout_lets_eh_learn_the_input_weights(tmp_path) -> None:
+    """--direct-readout: the hover readout reads [r; u; 1] and EH learns W_direct with W_out
+    (from zero); the point mass still learns to hover, and the saved primitive keeps both."""
+    from controllers.policies.smp import build
+
+    policy = build(_fly_smp_args("--direct-readout", "--delay", "1"))
+    assert policy.primitive.config.reservoir.direct_readout
+    assert not build(_fly_smp_args("--delay", "1")).primitive.config.reservoir.direct_readout
+
+    save = tmp_path / "direct.npz"
+    cfg = SmpConfig(**{**POINT_MASS_CFG.__dict__, "direct_readout": True, "save_path": str(save)})
+    policy = SmpPolicy(cfg)
+    plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(0))
+    p = v = a = 0.0
+    policy.reset(_estimate(p, v, a))
+    alts, phases = [], []
+    for k in range(cfg.bump_steps + 1 + 300 + 300 * 36 + 40 * 36):
+        att, signals = policy.step(_estimate(p, v, a), k / 36.0)
+        ps, vs, as_ = plant.step(att.thrust_norm)
+        p, v, a = float(ps[0]), float(vs[0]), float(as_[0])
+        alts.append(p)
+        phases.append(signals["smp_phase"])
+    prim = policy.primitive
+    assert np.any(prim.reservoir.W_direct != 0.0) and np.any(prim.W_out != 0.0)
+    test = np.array(alts)[np.array(phases) == 2.0]
+    assert np.sqrt(np.mean((test - 1.0) ** 2)) < 0.25
+    policy.close()
+    loaded = SmpPolicy(SmpConfig(alt_sp_m=1.0, load_path=str(save))).primitive
+    assert np.array_equal(loaded.get_params(), prim.get_params())

@@ -64,10 +64,12 @@ class ReservoirConfig:
     regularises the readout and keeps the reservoir from locking into autonomous oscillation."""
     direct_readout: bool = False
     """Also read out the inputs: y = W_out r + W_direct [u; 1] (the standard ESN readout on
-    [1; u; r], Lukosevicius 2012), with u the scaled inputs. Off (the paper's y = W_out r) for
-    EH, which learns W_out only. A policy search turns it on with W_direct = 0, i.e. starting at
-    the EH primitive itself, to give the readout a path that bypasses the reservoir's leak: the
-    states low-pass the inputs over 1/tau ticks, too slowly to carry a stiff position gain."""
+    [1; u; r], Lukosevicius 2012), with u the scaled inputs. Off by default: the paper's
+    y = W_out r. A policy search turns it on with W_direct = 0, i.e. starting at the EH
+    primitive itself, to give the readout a path that bypasses the reservoir's leak: the
+    states low-pass the inputs over 1/tau ticks, too slowly to carry a stiff position gain.
+    On from the start (``fly smp --direct-readout``), EH learns W_out and W_direct together
+    (its Hebbian term then reads [r; u; 1] for r): a variant, not the paper's method."""
 
     def __post_init__(self) -> None:
         _check(self.n_units >= 1, "n_units must be >= 1")

@@ -53,7 +53,7 @@ class SensorimotorPrimitive:
         if self.reservoir.config != config.reservoir:
             raise ValueError("reservoir configuration differs from config.reservoir")
         rc = config.reservoir
-        self.learner = ExploratoryHebbian(config.hebbian, rc.n_units, rc.n_outputs, eh_rng)
+        self.learner = self._make_learner(eh_rng)
         self.schedule = Schedule(config.schedule, config.hebbian)
         self._in_scale = 1.0 / np.asarray(config.input_scales, dtype=float)
         self._offset = np.asarray(config.output_offset, dtype=float)
@@ -84,17 +84,20 @@ class SensorimotorPrimitive:
         t = self.step_count
         eta = 0.0 if self.frozen else self.schedule.eta(t)
         sigma_scale = 0.0 if self.frozen else self.schedule.exploration_scale(t)
+        res = self.reservoir
+        direct = res.config.direct_readout
         if reward is not None:
-            self.learner.learn(reward, self.reservoir.W_out, eta)
-        y = self.reservoir.step(inputs, self._in_scale)
+            self.learner.learn(reward, res.W_readout if direct else res.W_out, eta)
+        y = res.step(inputs, self._in_scale)
         self.last_readout = y.copy()
         noise = sigma_scale > 0.0
+        readout_state = res.readout_state() if direct else res.r
         if self._scalar:
-            yn = self.learner.explore_scalar(float(y[0]), self.reservoir.r, noise, sigma_scale)
+            yn = self.learner.explore_scalar(float(y[0]), readout_state, noise, sigma_scale)
             self.reservoir.set_feedback(yn)
             self.last_command = np.array([clip(self._offset0 + yn, self._lo0, self._hi0)])
         else:
-            y_noisy = self.learner.explore(y, self.reservoir.r, noise, sigma_scale)
+            y_noisy = self.learner.explore(y, readout_state, noise, sigma_scale)
             self.reservoir.set_feedback(y_noisy)
             self.last_command = np.clip(self._offset + y_noisy, self._lo, self._hi)
         self.step_count += 1
@@ -130,10 +133,18 @@ class SensorimotorPrimitive:
 
     def enable_direct_readout(self) -> None:
         """Add the readout of the scaled inputs [u; 1] (``ReservoirConfig.direct_readout``),
-        at W_direct = 0 so the primitive flies as before; ``get_params`` then includes it. For
-        policy search and regression: EH goes on learning W_out only."""
+        at W_direct = 0 so the primitive flies as before; ``get_params`` then includes it (the
+        start of a policy search over both). A new learner (filters and trace reset) then
+        learns W_out and W_direct together, should learning go on."""
         self.reservoir.enable_direct_readout()
         self.config = replace(self.config, reservoir=self.reservoir.config)
+        self.learner = self._make_learner(self.learner.rng)
+
+    def _make_learner(self, rng: np.random.Generator) -> ExploratoryHebbian:
+        """EH over what the readout reads: r (N), or [r; u; 1] with the direct readout."""
+        rc = self.config.reservoir
+        n = rc.n_units + (rc.n_inputs + 1 if rc.direct_readout else 0)
+        return ExploratoryHebbian(self.config.hebbian, n, rc.n_outputs, rng)
 
     # -- persistence ------------------------------------------------------------------------------
 

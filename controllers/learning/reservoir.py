@@ -92,7 +92,9 @@ class Reservoir:
         self.W_bias = config.bias_scale * rng.uniform(-1.0, 1.0, n)
         self.W_out = np.zeros((y, n))
         self.W_direct = np.zeros((y, u + 1))
-        """Readout weights on [u; 1], read only with ``config.direct_readout`` (zero from EH)."""
+        """Readout weights on [u; 1], read only with ``config.direct_readout``."""
+        if config.direct_readout:
+            self._bind_readout()
         self.x = np.zeros(n)
         self.y = np.zeros(y)
         self.refresh()  # creates r and z_fb (views of the stacked step vector)
@@ -160,6 +162,23 @@ class Reservoir:
         (zero unless set): the outputs do not change until W_direct does."""
         self.config = replace(self.config, direct_readout=True)
         self._direct = True
+        self._bind_readout()
+
+    def _bind_readout(self) -> None:
+        """With the direct readout, W_out and W_direct become views of one matrix
+        ``W_readout = [W_out | W_direct]`` (Y x (N + U + 1)), so that a learner can update the
+        whole readout of :meth:`readout_state` in place."""
+        self.W_readout = np.hstack([self.W_out, self.W_direct])
+        n = self.config.n_units
+        self.W_out = self.W_readout[:, :n]
+        self.W_direct = self.W_readout[:, n:]
+
+    def readout_state(self) -> np.ndarray:
+        """What the readout reads: r, or [r; u; 1] with the direct readout (a new array then;
+        u as scaled into the last step)."""
+        if not self._direct:
+            return self.r
+        return np.concatenate((self.r, self._u_view, (1.0,)))
 
     def set_feedback(self, z: np.ndarray | float) -> None:
         """What the readout feedback W_f z will see on the next step (the efference copy)."""
@@ -288,6 +307,8 @@ class Reservoir:
             setattr(self, name, arrays[name])
         self.lam = float(arrays["lam"])
         self.W_direct = arrays["W_direct"] if config.direct_readout else np.zeros((y, u + 1))
+        if config.direct_readout:
+            self._bind_readout()
         self.x = arrays.get("x", np.zeros(n))
         self.r = arrays.get("r", np.tanh(self.x))
         self.z_fb = arrays.get("z_fb", np.zeros(y))

@@ -119,6 +119,10 @@ class SmpConfig:
     """Bound on the hover readout's |W_out| (``HebbianConfig.weight_norm_bound``: eta shrinks as
     the norm nears it, and is 0 beyond); ``None``: unbounded, the paper's rule. The lateral
     primitive is never bounded."""
+    direct_readout: bool = False
+    """Hover readout on [r; u; 1] instead of r (``ReservoirConfig.direct_readout``), EH
+    learning W_out and W_direct together: a variant with a direct path from the inputs, not the
+    paper's readout. The lateral primitive keeps y = W_out r."""
     exploration_ramp_s: float = 150.0
     """Ramp the exploration sigma down to 0 over the last this many seconds of learning
     (:attr:`ScheduleConfig.exploration_ramp_s`) while learning goes on, so the readout ends
@@ -251,7 +255,7 @@ class SmpPolicy:
             washout_steps=c.washout_steps, testing_s=c.testing_s,
             exploration_ramp_s=c.exploration_ramp_s,
             learning_s=c.learning_s if learning_s is None else learning_s,
-            reservoir_options=c.reservoir_options(),
+            reservoir_options={**c.reservoir_options(), "direct_readout": c.direct_readout},
         )  # fmt: skip
         return replace(cfg, output_max=(min(1.0, c.thrust_max),))
 
@@ -534,6 +538,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="eta annealing eta_0 / (1 + t/STEPS) (default 4000; see --constant-eta)",
     )
     g.add_argument(
+        "--direct-readout",
+        action="store_true",
+        help="hover readout on [r; u; 1], EH learning the direct input weights with W_out "
+        "(a variant; the paper reads out r only)",
+    )
+    g.add_argument(
         "--weight-norm-bound",
         type=float,
         default=None,
@@ -609,6 +619,7 @@ def build(args: argparse.Namespace) -> SmpPolicy:
             input_scales=scales,  # type: ignore[arg-type]
             anneal_steps=args.anneal_steps,
             weight_norm_bound=args.weight_norm_bound,
+            direct_readout=args.direct_readout,
             tau=args.tau,
             lateral=args.lateral,
             lateral_sigma=args.lateral_sigma,
