@@ -182,8 +182,9 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def apply_sets(cfg: SmpConfig, items: list[str]) -> SmpConfig:
-    """``--set FIELD=VALUE`` overrides of an SmpConfig: ``a:b:c`` is a tuple of floats, else
-    the value takes the field's current type (float when it is ``None``; a flag: 0/1, true/false)."""
+    """``--set FIELD=VALUE`` overrides of an SmpConfig: ``a:b:c`` is a tuple of floats, a flag
+    takes 0/1 or true/false, else the value takes the field's current type (float when it is
+    ``None``)."""
     for item in items:
         k, v = item.split("=", 1)
         cur = getattr(cfg, k)
