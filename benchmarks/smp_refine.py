@@ -81,7 +81,7 @@ def direct_rows(names: list[str], input_scales, alt_sp_m: float) -> np.ndarray:
         else:
             row[1] = -k * input_scales[1]
         rows.append(row)
-    return np.array(rows).reshape(len(rows), len(input_scales) + 1)
+    return np.array(rows)
 
 
 def with_direct_readout(primitive: Path, out_dir: Path) -> Path:

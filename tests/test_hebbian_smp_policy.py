@@ -27,24 +27,33 @@ POINT_MASS_CFG = SmpConfig(
 )  # fmt: skip
 
 
+def _fly_point_mass(policy: SmpPolicy, steps: int) -> tuple[np.ndarray, np.ndarray, set]:
+    """Fly ``policy`` on the quad-hover point mass (plant seed 0) from rest for ``steps``
+    control steps; returns the altitude and the smp_phase of each step and the set of signal
+    name sets the policy reported."""
+    plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(0))
+    p = v = a = 0.0
+    policy.reset(_estimate(p, v, a))
+    alts, phases, names = [], [], set()
+    for k in range(steps):
+        att, signals = policy.step(_estimate(p, v, a), k / 36.0)
+        names.add(frozenset(signals))
+        ps, vs, as_ = plant.step(att.thrust_norm)
+        p, v, a = float(ps[0]), float(vs[0]), float(as_[0])
+        alts.append(p)
+        phases.append(signals["smp_phase"])
+    return np.array(alts), np.array(phases), names
+
+
 def test_smp_policy_estimates_delay_learns_and_saves(tmp_path) -> None:
     save = tmp_path / "hover.npz"
     cfg = POINT_MASS_CFG.__class__(**{**POINT_MASS_CFG.__dict__, "save_path": str(save)})
     policy = SmpPolicy(cfg)
     assert isinstance(policy, Policy)
-    plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(0))
-    p = v = a = 0.0
-    policy.reset(_estimate(p, v, a))
-    alts, phases = [], []
-    for k in range(cfg.bump_steps + 1 + 300 + 300 * 36 + 40 * 36):
-        att, signals = policy.step(_estimate(p, v, a), k / 36.0)
-        assert set(signals) == set(policy.signal_names)
-        ps, vs, as_ = plant.step(att.thrust_norm)
-        p, v, a = float(ps[0]), float(vs[0]), float(as_[0])
-        alts.append(p)
-        phases.append(signals["smp_phase"])
+    alts, phases, names = _fly_point_mass(policy, cfg.bump_steps + 1 + 300 + 300 * 36 + 40 * 36)
+    assert names == {frozenset(policy.signal_names)}
     assert policy.delay is not None and policy.delay.lag == 2
-    test = np.array(alts)[np.array(phases) == 2.0]
+    test = alts[phases == 2.0]
     assert len(test) > 30 * 36
     assert np.sqrt(np.mean((test - 1.0) ** 2)) < 0.25
     policy.close()
@@ -134,13 +143,7 @@ def test_fly_smp_weight_norm_bound_reaches_the_learner_and_holds_the_readout() -
     def learned_norm(bound: float | None) -> float:
         cfg = SmpConfig(**{**POINT_MASS_CFG.__dict__, "weight_norm_bound": bound})
         policy = SmpPolicy(cfg)
-        plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(0))
-        p = v = a = 0.0
-        policy.reset(_estimate(p, v, a))
-        for k in range(cfg.bump_steps + 1 + 300 + 120 * 36):
-            att, _ = policy.step(_estimate(p, v, a), k / 36.0)
-            ps, vs, as_ = plant.step(att.thrust_norm)
-            p, v, a = float(ps[0]), float(vs[0]), float(as_[0])
+        _fly_point_mass(policy, cfg.bump_steps + 1 + 300 + 120 * 36)
         return float(np.linalg.norm(policy.primitive.W_out))
 
     free = learned_norm(None)
@@ -161,19 +164,10 @@ def test_fly_smp_direct_readout_lets_eh_learn_the_input_weights(tmp_path) -> Non
     save = tmp_path / "direct.npz"
     cfg = SmpConfig(**{**POINT_MASS_CFG.__dict__, "direct_readout": True, "save_path": str(save)})
     policy = SmpPolicy(cfg)
-    plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(0))
-    p = v = a = 0.0
-    policy.reset(_estimate(p, v, a))
-    alts, phases = [], []
-    for k in range(cfg.bump_steps + 1 + 300 + 300 * 36 + 40 * 36):
-        att, signals = policy.step(_estimate(p, v, a), k / 36.0)
-        ps, vs, as_ = plant.step(att.thrust_norm)
-        p, v, a = float(ps[0]), float(vs[0]), float(as_[0])
-        alts.append(p)
-        phases.append(signals["smp_phase"])
+    alts, phases, _ = _fly_point_mass(policy, cfg.bump_steps + 1 + 300 + 300 * 36 + 40 * 36)
     prim = policy.primitive
     assert np.any(prim.reservoir.W_direct != 0.0) and np.any(prim.W_out != 0.0)
-    test = np.array(alts)[np.array(phases) == 2.0]
+    test = alts[phases == 2.0]
     assert np.sqrt(np.mean((test - 1.0) ** 2)) < 0.25
     policy.close()
     loaded = SmpPolicy(SmpConfig(alt_sp_m=1.0, load_path=str(save))).primitive
