@@ -28,7 +28,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from harness.runner.forkserver import ForkedProcess, ForkServer
 from harness.scenario.schema import Event, Scenario
+
+#: a run's process: exec'd (``sitl run``) or forked by a :class:`ForkServer` (``sitl sweep``)
+Process = subprocess.Popen | ForkedProcess
 
 PROGRESS_RE = re.compile(r"^progress t_s=([-+0-9.eE]+) rtf=([-+0-9.eEinfa]+)\s*$")
 #: the vehicle prints a progress line every this many seconds of simulation time
@@ -243,7 +247,7 @@ def _child_env() -> dict[str, str]:
     return env
 
 
-def _stop(proc: subprocess.Popen, grace_s: float) -> str | None:
+def _stop(proc: Process, grace_s: float) -> str | None:
     """SIGINT, then SIGTERM, then SIGKILL; returns the last signal needed (None if it exited)."""
     if proc.poll() is not None:
         return None
@@ -261,6 +265,20 @@ def _stop(proc: subprocess.Popen, grace_s: float) -> str | None:
         except subprocess.TimeoutExpired:
             continue
     return used
+
+
+def _start(
+    argv: list[str], forkserver: ForkServer | None, *, env: dict[str, str], stdout: Any,
+    stderr: Any, text: bool = False,
+) -> Process:
+    """One run process, in its own session, stdin from /dev/null: forked by ``forkserver`` when
+    it can, else exec'd."""
+    if forkserver is not None and forkserver.accepts(argv):
+        return forkserver.spawn(argv, env=env, stdout=stdout, stderr=stderr, text=text)
+    return subprocess.Popen(
+        argv, stdout=stdout, stderr=stderr, stdin=subprocess.DEVNULL, env=env, text=text,
+        bufsize=1 if text else -1, start_new_session=True,
+    )  # fmt: skip
 
 
 class _Reader(threading.Thread):
@@ -287,8 +305,8 @@ ProgressHook = Callable[[float, "RunHandles"], None]
 class RunHandles:
     """What a progress hook may touch (tests use it to kill the controller mid-flight)."""
 
-    controller: subprocess.Popen
-    vehicle: subprocess.Popen
+    controller: Process
+    vehicle: Process
     paths: RunPaths
 
 
@@ -307,13 +325,16 @@ def launch(
     stall_wall_s: float = 10.0,
     vehicle_options: VehicleOptions | None = None,
     controller_exit_grace_s: float = 2.0,
+    forkserver: ForkServer | None = None,
 ) -> LaunchResult:
     """Run both processes to completion; never raises for process failures (see ``failures``).
 
     After the vehicle's normal end the controller has ``controller_exit_grace_s`` of wall time to
     exit by itself (``fly`` does on the vehicle's POWEROFF heartbeat) before SIGINT.
 
-    ``vehicle_options``: :class:`VehicleOptions` (``None``: the defaults).
+    ``vehicle_options``: :class:`VehicleOptions` (``None``: the defaults). ``forkserver``: fork
+    both processes from it instead of exec'ing them (same argv, same processes; ~0.6 s less per
+    run, see :mod:`harness.runner.forkserver`); argv it cannot fork are exec'd.
     """
     paths.out_dir.mkdir(parents=True, exist_ok=True)
     if scenario.controller.schedule_flag:
@@ -335,15 +356,12 @@ def launch(
 
     ctl_log = open(paths.controller_log, "w", encoding="utf-8")  # noqa: SIM115
     veh_log = open(paths.vehicle_log, "w", encoding="utf-8", buffering=1)  # noqa: SIM115
-    cproc: subprocess.Popen | None = None
-    vproc: subprocess.Popen | None = None
+    cproc: Process | None = None
+    vproc: Process | None = None
     bar = None
     try:
         try:
-            cproc = subprocess.Popen(
-                ctl.argv, stdout=ctl_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                env=env, start_new_session=True,
-            )  # fmt: skip
+            cproc = _start(ctl.argv, forkserver, env=env, stdout=ctl_log, stderr=subprocess.STDOUT)
         except OSError as exc:
             raise LaunchError(f"cannot start the controller {ctl.argv[0]}: {exc}") from None
         ctl.pid = cproc.pid
@@ -368,10 +386,9 @@ def launch(
             time.sleep(0.01)
 
         try:
-            vproc = subprocess.Popen(
-                veh.argv, stdout=subprocess.PIPE, stderr=veh_log, stdin=subprocess.DEVNULL,
-                env=env, text=True, bufsize=1, start_new_session=True,
-            )  # fmt: skip
+            vproc = _start(
+                veh.argv, forkserver, env=env, stdout=subprocess.PIPE, stderr=veh_log, text=True
+            )
         except OSError as exc:
             raise LaunchError(f"cannot start the vehicle: {exc}") from None
         veh.pid = vproc.pid
@@ -585,7 +602,7 @@ def _describe_exit(code: int | None) -> str:
     return f"exited with code {code}"
 
 
-def _fire(ev: Event, phase: str, proc: subprocess.Popen, t_s: float, result: LaunchResult) -> bool:
+def _fire(ev: Event, phase: str, proc: Process, t_s: float, result: LaunchResult) -> bool:
     """Execute a runner event; returns True if it is expected to end the controller."""
     record = {"index": ev.index, "type": ev.type, "phase": phase, "t_s": ev.t_s if phase ==
               "start" else ev.end_s, "fired_at_s": t_s, "label": ev.label}  # fmt: skip

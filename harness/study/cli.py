@@ -85,6 +85,14 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="do not pin each local worker (its run's vehicle and controller) to one CPU",
     )
     p.add_argument(
+        "--exec",
+        action="store_true",
+        dest="exec_runs",
+        help="exec each run's two processes as `sitl run` does, instead of forking them from a "
+        "per-worker server that has imported their modules once (same processes and results; "
+        "forking saves ~15 %% of a hover_bootstrap run here)",
+    )
+    p.add_argument(
         "--rescan",
         action="store_true",
         help="run nothing: re-judge the seed-NNNN runs already in --out (sweep.json, figures)",
@@ -186,6 +194,7 @@ def run_sweep(
     lockstep_spin_wall_s: float | Literal["auto"] | None = "auto",
     pin_cpus: bool = True,
     tlog: bool = False,
+    fork: bool = True,
 ) -> tuple[list[dict], float]:
     """Run every seed; returns (per-run results sorted by seed, wall time). ``setpoint_m``
     (:func:`setpoint_alt_m`) is read from the scenario if not given. ``lockstep_spin_wall_s``:
@@ -193,7 +202,8 @@ def run_sweep(
     ``None``: the vehicle's default). ``pin_cpus``: local workers pinned to one CPU each where
     :func:`pin_cpus_for` says so. ``tlog``: each run also records its ``vehicle.tlog`` (off:
     ~9 MB and ~2 % of a hover_bootstrap run's CPU each; ``sitl run --seed N`` repeats any run
-    bit for bit, with its tlog)."""
+    bit for bit, with its tlog). ``fork``: each worker forks its runs' processes from its own
+    fork server (:mod:`harness.runner.forkserver`) instead of exec'ing them."""
     t0 = time.perf_counter()
     if setpoint_m is None:
         from harness.scenario.schema import load_scenario
@@ -215,7 +225,7 @@ def run_sweep(
         vehicle = VehicleOptions(lockstep_spin_wall_s=spin_s, tlog=tlog)
         return [
             (str(scenario.resolve()), s, str(out.resolve()), timeout_s, run_plots, setpoint_m,
-             vehicle)
+             vehicle, fork)
             for s in seeds
         ]  # fmt: skip
 
@@ -273,7 +283,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             args.scenario, seeds, out, workers=args.workers, scheduler=args.scheduler,
             timeout_s=args.timeout, run_plots=args.run_plots, progress=not args.no_progress,
             setpoint_m=setpoint, pin_cpus=not getattr(args, "no_pin_cpus", False),
-            tlog=getattr(args, "tlog", False),
+            tlog=getattr(args, "tlog", False), fork=not getattr(args, "exec_runs", False),
         )  # fmt: skip
     figures: list[str] = []
     if not args.no_figures:

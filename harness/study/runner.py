@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.runner import forkserver
 from harness.runner.launcher import VehicleOptions
 from harness.runner.recording import Evaluation
 from harness.scenario.metrics import read_csv_columns
@@ -64,10 +65,13 @@ def run_seed(
     plots: bool = False,
     setpoint_m: float | None = None,
     vehicle_options: VehicleOptions | None = None,
+    fork: bool = False,
 ) -> dict:
     """Run ``scenario`` with ``seed`` into ``out/seed-NNNN``; returns ``RunResult.to_json()``
     (``setpoint_m``: :func:`setpoint_alt_m` of the scenario, for the failure classification;
-    ``vehicle_options``: how the runner starts the vehicle, ``None`` = ``sitl run``'s way)."""
+    ``vehicle_options``: how the runner starts the vehicle, ``None`` = ``sitl run``'s way;
+    ``fork``: start both processes from this worker's fork server, :mod:`harness.runner.forkserver`,
+    instead of exec'ing them: the same processes, without ~0.6 s of imports per run)."""
     from harness.runner.cli import run_command
 
     d = run_dir(Path(out), seed)
@@ -78,17 +82,22 @@ def run_seed(
     )  # fmt: skip
     evaluations: list[Evaluation] = []  # the run's own reading of truth.csv, reused below
     t0 = time.perf_counter()
+    launch_options: dict = {"vehicle_options": vehicle_options}
+    fork_note = None
+    if fork:
+        try:
+            launch_options["forkserver"] = forkserver.shared()
+        except OSError as exc:  # e.g. no AF_UNIX: the run is exec'd, as by sitl run
+            fork_note = f"sitl sweep: no fork server ({exc}); the run's processes are exec'd"
     with (
         (d / "run.log").open("w") as log,
         contextlib.redirect_stderr(log),
         contextlib.redirect_stdout(log),
     ):
+        if fork_note:
+            print(fork_note)
         try:
-            code = run_command(
-                args,
-                on_evaluation=evaluations.append,
-                vehicle_options=vehicle_options,
-            )
+            code = run_command(args, on_evaluation=evaluations.append, **launch_options)
         except Exception as exc:  # a broken run must not take the sweep down
             print(f"sitl sweep: run failed: {exc!r}")
             code = -1
