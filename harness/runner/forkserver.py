@@ -258,8 +258,10 @@ def shared(python: str = sys.executable) -> ForkServer:
     """This process's fork server, started on first use (a process forked from this one, e.g.
     a pool worker, starts its own: a server answers only the process that started it)."""
     global _shared
-    if _shared is None or _shared[0] != os.getpid() or not _shared[1].accepts(
-        [python, "-m", ENTRY_POINTS[0]]
+    if (
+        _shared is None
+        or _shared[0] != os.getpid()
+        or not _shared[1].accepts([python, "-m", ENTRY_POINTS[0]])
     ):
         _shared = (os.getpid(), ForkServer(python))
     return _shared[1]

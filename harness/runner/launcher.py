@@ -268,8 +268,13 @@ def _stop(proc: Process, grace_s: float) -> str | None:
 
 
 def _start(
-    argv: list[str], forkserver: ForkServer | None, *, env: dict[str, str], stdout: Any,
-    stderr: Any, text: bool = False,
+    argv: list[str],
+    forkserver: ForkServer | None,
+    *,
+    env: dict[str, str],
+    stdout: Any,
+    stderr: Any,
+    text: bool = False,
 ) -> Process:
     """One run process, in its own session, stdin from /dev/null: forked by ``forkserver`` when
     it can, else exec'd."""
