@@ -55,3 +55,29 @@ def test_bench_study_compares_two_trees_side_by_side(tmp_path):
     assert pairs == [(False, 0), (False, 1), (True, 0), (True, 1)]
     assert all(run["result"]["passed"] for run in doc["runs"])
     assert 0.2 < doc["ratio_to_first"] < 5.0
+
+
+@pytest.mark.skipif(
+    not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+    reason="bench_study --compare-spawn pins its two workers to two CPUs",
+)
+def test_bench_study_compares_forked_and_execd_runs(tmp_path):
+    """Each way on each CPU once, two seeds each time: the same results both ways."""
+    sc = tmp_path / "tiny.toml"
+    sc.write_text(TINY_SCENARIO)
+    r = subprocess.run(
+        [sys.executable, "benchmarks/bench_study.py", "--compare-spawn", "--seeds", "4,5",
+         "--scenario", str(sc)],
+        cwd=ROOT, capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads(r.stdout)
+    assert doc["same_results"] is True and len(doc["runs"]) == 8
+    assert sorted({(run["how"], run["cpu"]) for run in doc["runs"]}) == [
+        ("exec", 0),
+        ("exec", 1),
+        ("fork", 0),
+        ("fork", 1),
+    ]
+    assert all(run["result"]["passed"] for run in doc["runs"])
+    assert 0.2 < doc["ratio_fork_to_exec"] < 5.0

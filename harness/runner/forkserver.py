@@ -32,6 +32,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import traceback
 from pathlib import Path
 from typing import IO, Any, NoReturn
@@ -157,6 +158,7 @@ class ForkServer:
         finally:
             theirs.close()
         self._sock = ours
+        self._lock = threading.Lock()  # one request at a time (a Dask worker runs tasks in threads)
         hello = self._receive(timeout_s=60.0)
         if not hello.get("ready"):
             self.close()
@@ -215,10 +217,11 @@ class ForkServer:
             status_r, status_w = os.pipe()
             opened.append(status_w)
             request = {"argv": argv, "env": env, "cwd": cwd or os.getcwd()}
-            socket.send_fds(
-                self._sock, [json.dumps(request).encode()], [in_fd, out_fd, err_fd, status_w]
-            )
-            reply = self._receive(timeout_s=30.0)
+            with self._lock:
+                socket.send_fds(
+                    self._sock, [json.dumps(request).encode()], [in_fd, out_fd, err_fd, status_w]
+                )
+                reply = self._receive(timeout_s=30.0)
         except BaseException:
             if pipe_r is not None:
                 os.close(pipe_r)
@@ -252,19 +255,23 @@ class ForkServer:
 
 
 _shared: tuple[int, ForkServer] | None = None
+_shared_lock = threading.Lock()
 
 
 def shared(python: str = sys.executable) -> ForkServer:
     """This process's fork server, started on first use (a process forked from this one, e.g.
     a pool worker, starts its own: a server answers only the process that started it)."""
     global _shared
-    if (
-        _shared is None
-        or _shared[0] != os.getpid()
-        or not _shared[1].accepts([python, "-m", ENTRY_POINTS[0]])
-    ):
-        _shared = (os.getpid(), ForkServer(python))
-    return _shared[1]
+    with _shared_lock:
+        if (
+            _shared is None
+            or _shared[0] != os.getpid()
+            or not _shared[1].accepts([python, "-m", ENTRY_POINTS[0]])
+        ):
+            if _shared is not None and _shared[0] == os.getpid():
+                _shared[1].close()  # dead, or for another python
+            _shared = (os.getpid(), ForkServer(python))
+        return _shared[1]
 
 
 # -- server side -------------------------------------------------------------------------------
