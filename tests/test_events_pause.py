@@ -43,21 +43,33 @@ def run_scenario(tmp_path: Path, text: str, name: str = "s") -> tuple[int, Path,
     return proc.returncode, out, proc.stderr
 
 
+def _vehicle_end_line(out: Path) -> str:
+    """The vehicle's last log line (sim/wall time, lockstep timeouts): context for a failure."""
+    log = out / "vehicle.log"
+    lines = log.read_text().splitlines() if log.exists() else []
+    return lines[-1] if lines else "(no vehicle.log)"
+
+
 def test_controller_pause_holds_the_last_command(tmp_path):
     rc, out, err = run_scenario(tmp_path, SCENARIO)
-    assert rc == 0, err
+    assert rc == 0, f"{err}\n{_vehicle_end_line(out)}"
     truth = read_csv_columns(out / "truth.csv")
     t = truth["time_s"]
     events = list(truth["event"])
     i0 = next(i for i, e in enumerate(events) if "pause:start" in str(e))
     i1 = next(i for i, e in enumerate(events) if "pause:end" in str(e))
-    assert abs(t[i0] - 10.0) < 0.03 and abs(t[i1] - 13.0) < 0.03
+    assert abs(t[i0] - 10.0) < 0.03 and abs(t[i1] - 13.0) < 0.03, (t[i0], t[i1])
     for col in ("thrust_cmd_norm", "roll_cmd_rad", "pitch_cmd_rad"):
         held = truth[col][i0:i1]
         # the held command is the one of the tick before the pause
-        assert np.all(held == truth[col][i0 - 1]), col
+        moved = np.flatnonzero(held != truth[col][i0 - 1])
+        assert moved.size == 0, (
+            f"{col}: held {truth[col][i0 - 1]!r} from t={t[i0 - 1]:.3f} s, but at "
+            f"t={t[i0 + moved[0]]:.3f} s it is {held[moved[0]]!r}; {_vehicle_end_line(out)}"
+        )
         # with sensor noise the PID's command moves every tick outside the pause
-        assert np.ptp(truth[col][i1 : i1 + 36]) > 0, col
+        after = truth[col][i1 : i1 + 36]
+        assert np.ptp(after) > 0, f"{col} constant {after[0]!r} after the pause"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["passed"]
     # the offboard signal stayed alive (setpoints still arrive), no failsafe

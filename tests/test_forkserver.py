@@ -12,6 +12,8 @@ import os
 import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 from toml_text import tiny_smp_scenario
@@ -19,6 +21,7 @@ from toml_text import tiny_smp_scenario
 from harness.runner import forkserver
 from harness.runner.cli import run_command
 from harness.runner.forkserver import ForkServer, ForkServerError
+from harness.runner.launcher import free_udp_port, udp_port_bound
 
 FLY = [sys.executable, "-m", "controllers.cli"]
 VEHICLE = [sys.executable, "-m", "harness.cli", "vehicle"]
@@ -106,6 +109,8 @@ def test_pipe_wait_timeout_and_signals_as_popen(tmp_path, server):
             proc = server.spawn(argv, env=_env(), stdout=subprocess.PIPE,
                                 stderr=subprocess.DEVNULL, text=True, cwd=str(cwd))  # fmt: skip
         assert proc.stdout.readline().startswith("progress t_s=")
+        if how == "fork" and Path(f"/proc/{proc.pid}/comm").exists():  # named for top
+            assert Path(f"/proc/{proc.pid}/comm").read_text().strip() == "sitl vehicle"
         with pytest.raises(subprocess.TimeoutExpired):
             proc.wait(0.05)
         assert proc.poll() is None
@@ -133,14 +138,18 @@ def test_only_our_entry_points_are_forked(server):
 def test_a_dead_server_is_replaced_and_its_children_do_not_hang(tmp_path):
     s = forkserver.shared()
     assert forkserver.shared() is s
-    proc = s.spawn([*FLY, "pid", "--connect", "udpin://127.0.0.1:0", "--duration", "30"],
+    url = f"udpin://127.0.0.1:{free_udp_port()}"  # fly waits there for a vehicle: alive
+    proc = s.spawn([*FLY, "pid", "--connect", url, "--duration", "30"],
                    env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    while not udp_port_bound(int(url.rsplit(":", 1)[1])):
+        assert proc.poll() is None, "fly exited"
+        time.sleep(0.01)
     s._proc.kill()
     s._proc.wait()
     assert not s.accepts([*FLY, "pid"])
     # its status pipe closed with the server: the child counts as killed, wait does not block
     assert proc.wait(10) == -signal.SIGKILL
-    os.kill(proc.pid, signal.SIGKILL)
+    os.kill(proc.pid, signal.SIGKILL)  # it was still running: this is its end
     fresh = forkserver.shared()
     assert fresh is not s and fresh.accepts([*FLY, "pid"])
     fresh.close()

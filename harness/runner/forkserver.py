@@ -277,6 +277,19 @@ def shared(python: str = sys.executable) -> ForkServer:
 # -- server side -------------------------------------------------------------------------------
 
 
+_PROGRAM_NAMES = {"harness.cli": "sitl", "controllers.cli": "fly"}
+
+
+def _name_process(argv: list[str]) -> None:
+    """Best effort: name the process after its program (``fly smp``, ``sitl vehicle``) for top
+    and ``ps -o comm``; its command line (``ps aux``) stays the server's."""
+    name = " ".join([_PROGRAM_NAMES.get(argv[2], argv[2]), *argv[3:4]])[:15]
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(15, name.encode(), 0, 0, 0)  # PR_SET_NAME
+
+
 def _run_child(request: dict, fds: list[int]) -> NoReturn:
     """In the forked child: become the process ``python -m MODULE ARGS`` would be, run it, exit."""
     code: int = 1
@@ -295,6 +308,7 @@ def _run_child(request: dict, fds: list[int]) -> NoReturn:
         os.environ.clear()
         os.environ.update(request["env"])
         argv = request["argv"]
+        _name_process(argv)
         module = importlib.import_module(argv[2])
         sys.argv = [module.__file__ or argv[2], *argv[3:]]
         code = module.main(argv[3:]) or 0
