@@ -62,6 +62,11 @@ def test_smp_policy_estimates_delay_learns_and_saves(tmp_path) -> None:
     frozen = SmpPolicy(SmpConfig(alt_sp_m=1.0, load_path=str(save)))
     assert frozen.primitive is not None and frozen.primitive.frozen
     np.testing.assert_array_equal(frozen.primitive.W_out, policy.primitive.W_out)
+    # --direct-readout cannot change a saved primitive: a clear error, not a silent no-op
+    import pytest
+
+    with pytest.raises(ValueError, match=r"--direct-readout: .*hover.npz has no direct readout"):
+        SmpPolicy(SmpConfig(alt_sp_m=1.0, load_path=str(save), direct_readout=True))
 
 
 def test_bump_repeats_while_the_delay_is_not_significant() -> None:

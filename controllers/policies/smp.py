@@ -204,6 +204,13 @@ class SmpPolicy:
             self._make_lateral()
         if c.load_path is not None:
             self.primitive = SensorimotorPrimitive.load(c.load_path, self._prim_rng, frozen=True)
+            if c.direct_readout and not self.primitive.reservoir.config.direct_readout:
+                # a loaded primitive flies as saved: the flag would be silently ignored
+                raise ValueError(
+                    f"--direct-readout: {c.load_path} has no direct readout (a loaded primitive "
+                    "reads out as it was saved); leave the flag out, or add one with "
+                    "benchmarks/smp_refine.py --subspace ...,in_alt,in_vel"
+                )
             self.delay_steps = self.primitive.config.hebbian.delay_steps
         elif c.delay_steps is None:
             self._bump = bump_sequence(
