@@ -133,6 +133,8 @@ def test_only_our_entry_points_are_forked(server):
     assert not server.accepts([sys.executable, "-m", "harness.runner.forkserver"])
     with pytest.raises(ForkServerError, match="cannot fork"):
         server.spawn([sys.executable, "-c", "pass"], env=_env())
+    with pytest.raises(ValueError, match="PIPE only for stdout"):
+        server.spawn([*FLY, "--help"], env=_env(), stdin=subprocess.PIPE)
 
 
 def test_a_dead_server_is_replaced_and_its_children_do_not_hang(tmp_path):

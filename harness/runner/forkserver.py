@@ -71,7 +71,9 @@ class ForkedProcess:
     by a :class:`ForkServer` (not our child: its exit code comes through the status pipe).
 
     ``send_signal`` polls first, as ``Popen`` does, so a process known to have exited is never
-    signalled; the server writes the status as soon as it has reaped the child.
+    signalled; the server writes the status as soon as it has reaped the child. If the server
+    dies first, the status pipe closes empty and the process counts as killed (``-SIGKILL``):
+    its real end is then unknowable here.
     """
 
     def __init__(self, args: list[str], pid: int, status_fd: int, stdout: IO | None) -> None:
@@ -130,6 +132,8 @@ def _fd_of(stream: Any, default: int) -> tuple[int, bool]:
     """(descriptor, whether we opened it) for a Popen-style stdio argument."""
     if stream is None:
         return default, False
+    if isinstance(stream, int) and stream < 0 and stream != subprocess.DEVNULL:
+        raise ValueError("ForkServer.spawn: PIPE only for stdout, STDOUT only for stderr")
     if stream == subprocess.DEVNULL:
         return os.open(os.devnull, os.O_RDWR), True
     if isinstance(stream, int):
