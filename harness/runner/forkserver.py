@@ -55,8 +55,13 @@ PRELOAD = (
     "harness.dynamics.fdm",
     "harness.mavlink.server",
     "harness.events.engine",
+    "harness.autopilot.ardupilot",
+    "aircraft",
     "jsbsim",
     "numpy",
+    "numpy.random",  # numpy imports it on first use
+    "encodings.idna",  # the UDP links' host names
+    "secrets",
 )
 _MAX_REQUEST = 1 << 20  # bytes: argv and environment of one request
 
