@@ -4,10 +4,14 @@
 Why: each run of a sweep starts two Python processes, the vehicle and ``fly``, and each imports
 numpy, pymavlink's dialect, JSBSim and our packages before its first tick: ~0.38 s + ~0.26 s
 of CPU, about 5 % of a 12 s ``hover_bootstrap`` run. The server imports those modules once and
-forks every process from that warm image. A forked process is the process ``sitl run`` would
-exec: the same argv reaches the same ``main()``, in its own session, with its own environment,
-working directory and stdio; it talks MAVLink over UDP exactly as before. Nothing is shared
-between runs: every child is forked from the server, which itself never runs anything.
+forks every process from that warm image. Measured side by side
+(``benchmarks/bench_study.py --compare-spawn``), a forked run took 17 % less wall time than an
+exec'd one: more than the imports, likely because the two processes, which take turns on one
+CPU every tick, then share the pages of the modules both use. A forked process is the process
+``sitl run`` would exec: the same argv reaches the same ``main()``, in its own session, with
+its own environment, working directory and stdio; it talks MAVLink over UDP exactly as before.
+Nothing is shared between runs: every child is forked from the server, which itself never runs
+anything.
 
 Protocol, over one ``AF_UNIX``/``SOCK_SEQPACKET`` socket pair per server: the client sends one
 JSON request ``{"argv": [...], "env": {...}, "cwd": "..."}`` with four file descriptors (the

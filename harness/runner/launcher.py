@@ -338,8 +338,9 @@ def launch(
     exit by itself (``fly`` does on the vehicle's POWEROFF heartbeat) before SIGINT.
 
     ``vehicle_options``: :class:`VehicleOptions` (``None``: the defaults). ``forkserver``: fork
-    both processes from it instead of exec'ing them (same argv, same processes; ~0.6 s less per
-    run, see :mod:`harness.runner.forkserver`); argv it cannot fork are exec'd.
+    both processes from it instead of exec'ing them (same argv, same processes; a hover_bootstrap
+    run took ~17 % less wall time, see :mod:`harness.runner.forkserver`); argv it cannot fork are
+    exec'd.
     """
     paths.out_dir.mkdir(parents=True, exist_ok=True)
     if scenario.controller.schedule_flag:

@@ -71,7 +71,7 @@ def run_seed(
     (``setpoint_m``: :func:`setpoint_alt_m` of the scenario, for the failure classification;
     ``vehicle_options``: how the runner starts the vehicle, ``None`` = ``sitl run``'s way;
     ``fork``: start both processes from this worker's fork server, :mod:`harness.runner.forkserver`,
-    instead of exec'ing them: the same processes, without ~0.6 s of imports per run)."""
+    instead of exec'ing them: the same processes, without their imports in every run)."""
     from harness.runner.cli import run_command
 
     d = run_dir(Path(out), seed)
