@@ -70,3 +70,35 @@ def test_scheduler_without_dask_is_a_clear_error(tmp_path, monkeypatch):
 
     with pytest.raises(SystemExit, match="cluster"):
         _dask_client("tcp://127.0.0.1:1")
+
+
+@pytest.mark.timeout(120)
+def test_runs_in_threads_of_one_process_keep_their_own_logs(tmp_path, capsys):
+    """As on a Dask worker (several tasks in threads of one process): each run's report goes
+    to its own run.log, none into the other's or a closed one; the caller's output stays."""
+    import threading
+
+    from harness.study.runner import run_seed
+
+    sc = tmp_path / "tiny.toml"
+    sc.write_text(SCENARIO)
+    out = tmp_path / "sweep"
+    results: dict[int, dict] = {}
+
+    def run(seed: int) -> None:
+        results[seed] = run_seed(str(sc), seed, str(out), fork=True)
+
+    threads = [threading.Thread(target=run, args=(s,)) for s in (7, 8, 9)]
+    for t in threads:
+        t.start()
+    print("caller's own line")
+    for t in threads:
+        t.join(100)
+    assert sorted(results) == [7, 8, 9]
+    for seed, res in results.items():
+        assert res["passed"], res
+        log = (out / f"seed-{seed:04d}" / "run.log").read_text()
+        assert f"seed-{seed:04d}" in log and "PASSED" in log
+        assert all(f"seed-{other:04d}" not in log for other in results if other != seed)
+        assert "run failed" not in log
+    assert "caller's own line" in capsys.readouterr().out

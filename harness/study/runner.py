@@ -9,7 +9,6 @@ same in a ``concurrent.futures`` process pool and on a Dask worker.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import time
 from collections.abc import Mapping
@@ -23,6 +22,7 @@ from harness.runner.recording import Evaluation
 from harness.scenario.metrics import read_csv_columns
 from harness.scenario.schema import Scenario
 from harness.study.aggregate import RunResult, result_from_summary
+from harness.study.output import routed_to
 
 
 def run_dir(out: Path, seed: int) -> Path:
@@ -89,11 +89,7 @@ def run_seed(
             launch_options["forkserver"] = forkserver.shared()
         except OSError as exc:  # e.g. no AF_UNIX: the run is exec'd, as by sitl run
             fork_note = f"sitl sweep: no fork server ({exc}); the run's processes are exec'd"
-    with (
-        (d / "run.log").open("w") as log,
-        contextlib.redirect_stderr(log),
-        contextlib.redirect_stdout(log),
-    ):
+    with (d / "run.log").open("w") as log, routed_to(log):  # not redirect_*: Dask threads
         if fork_note:
             print(fork_note)
         try:
