@@ -212,7 +212,7 @@ class ForkServer:
         if not self.accepts(argv):
             raise ForkServerError(f"cannot fork {argv[:3]}: not python -m one of {ENTRY_POINTS}")
         opened: list[int] = []
-        pipe_r = None
+        pipe_r = status_r = None
         try:
             in_fd, mine = _fd_of(stdin, 0)
             opened += [in_fd] if mine else []
@@ -235,18 +235,18 @@ class ForkServer:
                     self._sock, [json.dumps(request).encode()], [in_fd, out_fd, err_fd, status_w]
                 )
                 reply = self._receive(timeout_s=30.0)
+            if "pid" not in reply:
+                raise ForkServerError(
+                    f"fork server could not start {argv[2]}: {reply.get('error')}"
+                )
         except BaseException:
-            if pipe_r is not None:
-                os.close(pipe_r)
+            for fd in (pipe_r, status_r):
+                if fd is not None:
+                    os.close(fd)
             raise
         finally:
             for fd in opened:
                 os.close(fd)
-        if "pid" not in reply:
-            os.close(status_r)
-            if pipe_r is not None:
-                os.close(pipe_r)
-            raise ForkServerError(f"fork server could not start {argv[2]}: {reply.get('error')}")
         out = None
         if pipe_r is not None:
             out = (
@@ -387,7 +387,13 @@ def serve(sock: socket.socket) -> int:
         request = json.loads(msg)
         for stream in (sys.stdout, sys.stderr):
             stream.flush()
-        pid = os.fork()
+        try:
+            pid = os.fork()
+        except OSError as exc:  # e.g. EAGAIN: out of processes
+            for fd in fds:
+                os.close(fd)
+            sock.send(json.dumps({"error": f"fork failed: {exc}"}).encode())
+            continue
         if pid == 0:
             sock.close()
             os.close(wake_r)
