@@ -155,3 +155,25 @@ def test_a_dead_server_is_replaced_and_its_children_do_not_hang(tmp_path):
     fresh = forkserver.shared()
     assert fresh is not s and fresh.accepts([*FLY, "pid"])
     fresh.close()
+
+
+def test_sigint_ends_a_waiting_fly_as_it_ends_an_execd_one(tmp_path, server):
+    """The child's end is the interpreter's: same exit status and same last words."""
+    ends = {}
+    for how in ("exec", "fork"):
+        port = free_udp_port()
+        argv = [*FLY, "pid", "--connect", f"udpin://127.0.0.1:{port}", "--duration", "30"]
+        err = (tmp_path / f"{how}.err").open("w")
+        if how == "exec":
+            proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, env=_env())
+        else:
+            proc = server.spawn(argv, env=_env(), stdout=subprocess.DEVNULL, stderr=err)
+        while not udp_port_bound(port):
+            assert proc.poll() is None, "fly exited"
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGINT)
+        ends[how] = proc.wait(30)
+        err.close()
+    assert ends["fork"] == ends["exec"]
+    last = {h: (tmp_path / f"{h}.err").read_text().splitlines()[-1:] for h in ends}
+    assert last["fork"] == last["exec"], last

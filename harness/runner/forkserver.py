@@ -37,7 +37,6 @@ import socket
 import subprocess
 import sys
 import threading
-import traceback
 from pathlib import Path
 from typing import IO, Any, NoReturn
 
@@ -304,47 +303,31 @@ def _name_process(argv: list[str]) -> None:
 
 
 def _run_child(request: dict, fds: list[int]) -> NoReturn:
-    """In the forked child: become the process ``python -m MODULE ARGS`` would be, run it, exit."""
-    code: int = 1
-    try:
-        signal.set_wakeup_fd(-1)
-        for sig in (signal.SIGCHLD, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_DFL)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        os.setsid()
-        for target, fd in enumerate(fds[:3]):
-            os.dup2(fd, target)
-        for fd in set(fds):
-            if fd > 2:
-                os.close(fd)
-        os.chdir(request["cwd"])
-        os.environ.clear()
-        os.environ.update(request["env"])
-        argv = request["argv"]
-        _name_process(argv)
-        module = importlib.import_module(argv[2])
-        sys.argv = [module.__file__ or argv[2], *argv[3:]]
-        code = module.main(argv[3:]) or 0
-    except SystemExit as exc:  # argparse and friends
-        if exc.code is None or isinstance(exc.code, int):
-            code = exc.code or 0
-        else:
-            print(exc.code, file=sys.stderr)
-            code = 1
-    except KeyboardInterrupt:  # die of SIGINT, as an exec'd Python does
-        traceback.print_exc()
-        with contextlib.suppress(Exception):
-            sys.stdout.flush()
-            sys.stderr.flush()
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        os.kill(os.getpid(), signal.SIGINT)
-    except BaseException:
-        traceback.print_exc()
-        code = 1
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    os._exit(code if isinstance(code, int) and 0 <= code < 256 else 1)
+    """In the forked child: become the process ``python -m MODULE ARGS`` would be, then run it.
+
+    Its end is the interpreter's own: ``main``'s return value leaves as ``SystemExit`` through
+    the server's frames (none of which catches it), so the exit status, an uncaught exception's
+    traceback and status 1, death by SIGINT after an unhandled ``KeyboardInterrupt``, atexit
+    handlers and the flushing of files still open are those of an exec'd ``python -m``.
+    """
+    signal.set_wakeup_fd(-1)
+    for sig in (signal.SIGCHLD, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    os.setsid()
+    for target, fd in enumerate(fds[:3]):
+        os.dup2(fd, target)
+    for fd in set(fds):
+        if fd > 2:
+            os.close(fd)
+    os.chdir(request["cwd"])
+    os.environ.clear()
+    os.environ.update(request["env"])
+    argv = request["argv"]
+    _name_process(argv)
+    module = importlib.import_module(argv[2])
+    sys.argv = [module.__file__ or argv[2], *argv[3:]]
+    raise SystemExit(module.main(argv[3:]))
 
 
 def serve(sock: socket.socket) -> int:
@@ -400,7 +383,7 @@ def serve(sock: socket.socket) -> int:
             os.close(wake_w)
             for fd in status.values():
                 os.close(fd)
-            _run_child(request, fds)
+            _run_child(request, fds)  # raises SystemExit (or what main raised): never returns
         for fd in fds[:3]:
             os.close(fd)
         status[pid] = fds[3]
