@@ -41,6 +41,15 @@ import tempfile
 import time
 from pathlib import Path
 
+RESULT_KEYS = ("passed", "test_rmse_m", "takeoff_time_s")
+
+
+def _timed(run_seed, scenario: str, seed: int, out: str, **options) -> tuple[float, dict]:
+    """Wall time of one ``run_seed`` and the results two ways of running it must agree on."""
+    t0 = time.perf_counter()
+    res = run_seed(scenario, seed, out, **options)
+    return time.perf_counter() - t0, {k: res.get(k) for k in RESULT_KEYS}
+
 
 def one_run(tree: str, cpu: int, scenario: str, seed: int, out: str) -> dict:
     """One ``run_seed`` of ``tree``'s code (imported from it), pinned to ``cpu``."""
@@ -58,12 +67,8 @@ def one_run(tree: str, cpu: int, scenario: str, seed: int, out: str) -> dict:
         options["vehicle_options"] = VehicleOptions(lockstep_spin_wall_s=0.0, tlog=False)
     elif "lockstep_spin_wall_s" in params:
         options["lockstep_spin_wall_s"] = 0.0
-    t0 = time.perf_counter()
-    res = run_seed(str(Path(tree) / scenario), seed, out, **options)
-    return {
-        "tree": tree, "cpu": cpu, "seed": seed, "wall_s": time.perf_counter() - t0,
-        "result": {k: res.get(k) for k in ("passed", "test_rmse_m", "takeoff_time_s")},
-    }  # fmt: skip
+    wall, result = _timed(run_seed, str(Path(tree) / scenario), seed, out, **options)
+    return {"runs": [{"tree": tree, "cpu": cpu, "seed": seed, "wall_s": wall, "result": result}]}
 
 
 def spawn_worker(how: str, cpu: int, scenario: str, seeds: list[int], out: str) -> dict:
@@ -73,37 +78,46 @@ def spawn_worker(how: str, cpu: int, scenario: str, seeds: list[int], out: str) 
     from harness.runner.launcher import VehicleOptions
     from harness.study.runner import run_seed
 
+    options = {"vehicle_options": VehicleOptions(0.0, tlog=False), "fork": how == "fork"}
     runs = []
     for seed in seeds:
-        t0 = time.perf_counter()
-        res = run_seed(scenario, seed, out, vehicle_options=VehicleOptions(0.0, tlog=False),
-                       fork=how == "fork")  # fmt: skip
-        runs.append({
-            "how": how, "cpu": cpu, "seed": seed, "wall_s": time.perf_counter() - t0,
-            "result": {k: res.get(k) for k in ("passed", "test_rmse_m", "takeoff_time_s")},
-        })  # fmt: skip
+        wall, result = _timed(run_seed, scenario, seed, out, **options)
+        runs.append({"how": how, "cpu": cpu, "seed": seed, "wall_s": wall, "result": result})
     return {"runs": runs}
+
+
+def _side_by_side(argv_pairs: list[list[list[str]]]) -> list[dict]:
+    """Each pair of worker commands at once (each worker pins itself to its CPU); the runs they
+    report on their last output line."""
+    if len(os.sched_getaffinity(0)) < 2:
+        raise SystemExit("bench_study: a side-by-side comparison needs two CPUs")
+    runs = []
+    for argvs in argv_pairs:
+        procs = [subprocess.Popen(a, stdout=subprocess.PIPE, text=True) for a in argvs]
+        for proc in procs:
+            out, _ = proc.communicate()
+            runs += json.loads(out.strip().splitlines()[-1])["runs"]
+    return runs
+
+
+def _compared(runs: list[dict], key: str, labels, seeds: list[int]) -> tuple[dict, bool]:
+    """Mean wall per run of each label (every seed ran once on each CPU), and whether every
+    seed gave the same results in all its runs."""
+    mean = {x: sum(r["wall_s"] for r in runs if r[key] == x) / (2 * len(seeds)) for x in labels}
+    same = all(len({json.dumps(r["result"]) for r in runs if r["seed"] == s}) == 1 for s in seeds)
+    return mean, same
 
 
 def compare_spawn(scenario: str, seeds: list[int]) -> dict:
     """Fork and exec workers at once on CPUs 0 and 1, then swapped (see the module docstring)."""
-    if len(os.sched_getaffinity(0)) < 2:
-        raise SystemExit("bench_study --compare-spawn: needs two CPUs")
-    runs = []
     with tempfile.TemporaryDirectory(prefix="bench_study_spawn_") as tmp:
-        for order in (("fork", "exec"), ("exec", "fork")):
-            argvs = [
-                [sys.executable, __file__, "--spawn-worker", how, str(cpu), scenario,
-                 ",".join(map(str, seeds)), f"{tmp}/{how}{cpu}"]
-                for cpu, how in enumerate(order)
-            ]  # fmt: skip
-            procs = [subprocess.Popen(a, stdout=subprocess.PIPE, text=True) for a in argvs]
-            for proc in procs:
-                out, _ = proc.communicate()
-                runs += json.loads(out.strip().splitlines()[-1])["runs"]
-    mean = {h: sum(r["wall_s"] for r in runs if r["how"] == h) / (2 * len(seeds))
-            for h in ("fork", "exec")}  # fmt: skip
-    same = all(len({json.dumps(r["result"]) for r in runs if r["seed"] == s}) == 1 for s in seeds)
+        runs = _side_by_side([
+            [[sys.executable, __file__, "--spawn-worker", how, str(cpu), scenario,
+              ",".join(map(str, seeds)), f"{tmp}/{how}{cpu}"]
+             for cpu, how in enumerate(order)]
+            for order in (("fork", "exec"), ("exec", "fork"))
+        ])  # fmt: skip
+    mean, same = _compared(runs, "how", ("fork", "exec"), seeds)
     return {
         "scenario": scenario, "seeds": seeds, "runs": runs, "mean_wall_per_run_s": mean,
         "ratio_fork_to_exec": mean["fork"] / mean["exec"], "same_results": same,
@@ -112,23 +126,17 @@ def compare_spawn(scenario: str, seeds: list[int]) -> dict:
 
 def compare_trees(trees: list[str], scenario: str, seeds: list[int]) -> dict:
     """Both trees at once on CPUs 0 and 1, then swapped, per seed (see the module docstring)."""
-    if len(trees) != 2 or len(os.sched_getaffinity(0)) < 2:
-        raise SystemExit("bench_study --trees: needs exactly two trees and two CPUs")
-    runs = []
+    if len(trees) != 2:
+        raise SystemExit("bench_study --trees: needs exactly two trees")
     with tempfile.TemporaryDirectory(prefix="bench_study_trees_") as tmp:
-        for seed in seeds:
-            for order in (trees, trees[::-1]):
-                argvs = [
-                    [sys.executable, __file__, "--one-run", tree, str(cpu), scenario, str(seed),
-                     f"{tmp}/{cpu}"]
-                    for cpu, tree in enumerate(order)
-                ]  # fmt: skip
-                procs = [subprocess.Popen(a, stdout=subprocess.PIPE, text=True) for a in argvs]
-                for proc in procs:
-                    out, _ = proc.communicate()
-                    runs.append(json.loads(out.strip().splitlines()[-1]))
-    mean = {t: sum(r["wall_s"] for r in runs if r["tree"] == t) / (2 * len(seeds)) for t in trees}
-    same = all(len({json.dumps(r["result"]) for r in runs if r["seed"] == s}) == 1 for s in seeds)
+        runs = _side_by_side([
+            [[sys.executable, __file__, "--one-run", tree, str(cpu), scenario, str(seed),
+              f"{tmp}/{cpu}"]
+             for cpu, tree in enumerate(order)]
+            for seed in seeds
+            for order in (trees, trees[::-1])
+        ])  # fmt: skip
+    mean, same = _compared(runs, "tree", trees, seeds)
     return {
         "scenario": scenario, "seeds": seeds, "runs": runs, "mean_wall_per_run_s": mean,
         "ratio_to_first": mean[trees[1]] / mean[trees[0]], "same_results": same,

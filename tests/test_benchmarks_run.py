@@ -32,24 +32,31 @@ def test_benchmark_runs_and_prints_its_figures(args, expected):
 TINY_SCENARIO = tiny_smp_scenario("bench_trees_tiny", 3.0, 1.0)
 
 
-@pytest.mark.skipif(
+TWO_CPUS = pytest.mark.skipif(
     not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
-    reason="bench_study --trees pins its two runs to two CPUs",
+    reason="bench_study's side-by-side comparisons pin their two workers to two CPUs",
 )
-def test_bench_study_compares_two_trees_side_by_side(tmp_path):
-    """This tree and a symlink to it: four pinned runs (each tree on each CPU once), the same
-    results, a ratio of the same code near 1."""
+
+
+def _bench_study(tmp_path, *args: str) -> dict:
+    """``bench_study.py ARGS`` on the tiny scenario; its JSON report."""
     sc = tmp_path / "tiny.toml"
     sc.write_text(TINY_SCENARIO)
-    twin = tmp_path / "twin"
-    twin.symlink_to(ROOT)
     r = subprocess.run(
-        [sys.executable, "benchmarks/bench_study.py", "--trees", ".", str(twin), "--seeds", "4",
-         "--scenario", str(sc)],
+        [sys.executable, "benchmarks/bench_study.py", *args, "--scenario", str(sc)],
         cwd=ROOT, capture_output=True, text=True, timeout=180,
     )  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
-    doc = json.loads(r.stdout)
+    return json.loads(r.stdout)
+
+
+@TWO_CPUS
+def test_bench_study_compares_two_trees_side_by_side(tmp_path):
+    """This tree and a symlink to it: four pinned runs (each tree on each CPU once), the same
+    results, a ratio of the same code near 1."""
+    twin = tmp_path / "twin"
+    twin.symlink_to(ROOT)
+    doc = _bench_study(tmp_path, "--trees", ".", str(twin), "--seeds", "4")
     assert doc["same_results"] is True and len(doc["runs"]) == 4
     pairs = sorted((run["tree"] == str(twin), run["cpu"]) for run in doc["runs"])
     assert pairs == [(False, 0), (False, 1), (True, 0), (True, 1)]
@@ -57,21 +64,10 @@ def test_bench_study_compares_two_trees_side_by_side(tmp_path):
     assert 0.2 < doc["ratio_to_first"] < 5.0
 
 
-@pytest.mark.skipif(
-    not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
-    reason="bench_study --compare-spawn pins its two workers to two CPUs",
-)
+@TWO_CPUS
 def test_bench_study_compares_forked_and_execd_runs(tmp_path):
     """Each way on each CPU once, two seeds each time: the same results both ways."""
-    sc = tmp_path / "tiny.toml"
-    sc.write_text(TINY_SCENARIO)
-    r = subprocess.run(
-        [sys.executable, "benchmarks/bench_study.py", "--compare-spawn", "--seeds", "4,5",
-         "--scenario", str(sc)],
-        cwd=ROOT, capture_output=True, text=True, timeout=180,
-    )  # fmt: skip
-    assert r.returncode == 0, r.stderr[-2000:]
-    doc = json.loads(r.stdout)
+    doc = _bench_study(tmp_path, "--compare-spawn", "--seeds", "4,5")
     assert doc["same_results"] is True and len(doc["runs"]) == 8
     assert sorted({(run["how"], run["cpu"]) for run in doc["runs"]}) == [
         ("exec", 0),
