@@ -85,13 +85,12 @@ class SensorimotorPrimitive:
         eta = 0.0 if self.frozen else self.schedule.eta(t)
         sigma_scale = 0.0 if self.frozen else self.schedule.exploration_scale(t)
         res = self.reservoir
-        direct = res.config.direct_readout
         if reward is not None:
-            self.learner.learn(reward, res.W_readout if direct else res.W_out, eta)
+            self.learner.learn(reward, res.W_readout, eta)
         y = res.step(inputs, self._in_scale)
         self.last_readout = y.copy()
         noise = sigma_scale > 0.0
-        readout_state = res.readout_state() if direct else res.r
+        readout_state = res.readout_state()
         if self._scalar:
             yn = self.learner.explore_scalar(float(y[0]), readout_state, noise, sigma_scale)
             self.reservoir.set_feedback(yn)

@@ -166,12 +166,18 @@ class Reservoir:
 
     def _bind_readout(self) -> None:
         """With the direct readout, W_out and W_direct become views of one matrix
-        ``W_readout = [W_out | W_direct]`` (Y x (N + U + 1)), so that a learner can update the
-        whole readout of :meth:`readout_state` in place."""
-        self.W_readout = np.hstack([self.W_out, self.W_direct])
+        ``[W_out | W_direct]`` (Y x (N + U + 1), :attr:`W_readout`), so that a learner can update
+        the whole readout of :meth:`readout_state` in place."""
+        self._W_both = np.hstack([self.W_out, self.W_direct])
         n = self.config.n_units
-        self.W_out = self.W_readout[:, :n]
-        self.W_direct = self.W_readout[:, n:]
+        self.W_out = self._W_both[:, :n]
+        self.W_direct = self._W_both[:, n:]
+
+    @property
+    def W_readout(self) -> np.ndarray:  # noqa: N802 - the paper's W
+        """The weights on :meth:`readout_state`, to be updated in place: ``W_out``, or
+        ``[W_out | W_direct]`` (one array, whose views they are) with the direct readout."""
+        return self._W_both if self._direct else self.W_out
 
     def readout_state(self) -> np.ndarray:
         """What the readout reads: r, or [r; u; 1] with the direct readout (a new array then;
