@@ -69,6 +69,18 @@ PRELOAD = (
 _MAX_REQUEST = 1 << 20  # bytes: argv and environment of one request
 
 
+def child_env(base: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of a run's processes (and of the server that forks them): ``base``
+    (default ``os.environ``) with unbuffered output, so that the vehicle's progress lines reach
+    the launcher at once, and this checkout first on ``PYTHONPATH``, so that ``-m harness.cli``
+    and ``-m controllers.cli`` import from a source checkout too."""
+    env = dict(os.environ if base is None else base)
+    env["PYTHONUNBUFFERED"] = "1"
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
 class ForkServerError(OSError):
     """The server could not be started or could not start a process (an ``OSError``, as
     ``Popen``'s failures are, so that callers handle both alike)."""
@@ -156,15 +168,10 @@ class ForkServer:
     def __init__(self, python: str = sys.executable, env: dict[str, str] | None = None) -> None:
         self.python = python
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        server_env = dict(os.environ if env is None else env)
-        server_env["PYTHONUNBUFFERED"] = "1"  # progress lines reach the launcher at once
-        root = str(Path(__file__).resolve().parents[2])
-        old = server_env.get("PYTHONPATH")
-        server_env["PYTHONPATH"] = root + (os.pathsep + old if old else "")
         try:
             self._proc = subprocess.Popen(
                 [python, "-m", "harness.runner.forkserver", str(theirs.fileno())],
-                pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL, env=server_env,
+                pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL, env=child_env(env),
                 start_new_session=True,
             )  # fmt: skip
         finally:
@@ -336,7 +343,7 @@ def serve(sock: socket.socket) -> int:
         for name in PRELOAD:
             importlib.import_module(name)
     except Exception as exc:
-        sock.send(json.dumps({"ready": False, "error": f"{type(exc).__name__}: {exc}"}).encode())
+        _send(sock, {"ready": False, "error": f"{type(exc).__name__}: {exc}"})
         return 1
     wake_r, wake_w = os.pipe()
     os.set_blocking(wake_r, False)
@@ -344,7 +351,7 @@ def serve(sock: socket.socket) -> int:
     signal.signal(signal.SIGCHLD, lambda *_: None)  # a handler, so that the wakeup fd fires
     signal.set_wakeup_fd(wake_w)
     status: dict[int, int] = {}  # pid -> write end of its status pipe
-    sock.send(json.dumps({"ready": True, "pid": os.getpid()}).encode())
+    _send(sock, {"ready": True, "pid": os.getpid()})
     while True:
         try:
             ready = select.select([sock, wake_r], [], [])[0]
@@ -365,7 +372,7 @@ def serve(sock: socket.socket) -> int:
         if len(fds) != 4:
             for fd in fds:
                 os.close(fd)
-            sock.send(json.dumps({"error": f"expected 4 descriptors, got {len(fds)}"}).encode())
+            _send(sock, {"error": f"expected 4 descriptors, got {len(fds)}"})
             continue
         request = json.loads(msg)
         for stream in (sys.stdout, sys.stderr):
@@ -375,7 +382,7 @@ def serve(sock: socket.socket) -> int:
         except OSError as exc:  # e.g. EAGAIN: out of processes
             for fd in fds:
                 os.close(fd)
-            sock.send(json.dumps({"error": f"fork failed: {exc}"}).encode())
+            _send(sock, {"error": f"fork failed: {exc}"})
             continue
         if pid == 0:
             sock.close()
@@ -387,8 +394,12 @@ def serve(sock: socket.socket) -> int:
         for fd in fds[:3]:
             os.close(fd)
         status[pid] = fds[3]
-        sock.send(json.dumps({"pid": pid}).encode())
+        _send(sock, {"pid": pid})
     return 0
+
+
+def _send(sock: socket.socket, reply: dict) -> None:
+    sock.send(json.dumps(reply).encode())
 
 
 def _reap(status: dict[int, int]) -> None:

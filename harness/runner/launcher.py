@@ -14,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import queue
 import re
 import signal
@@ -28,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from harness.runner.forkserver import ForkedProcess, ForkServer
+from harness.runner.forkserver import ForkedProcess, ForkServer, child_env
 from harness.scenario.schema import Event, Scenario
 
 #: a run's process: exec'd (``sitl run``) or forked by a :class:`ForkServer` (``sitl sweep``)
@@ -238,15 +237,6 @@ def default_timeout_s(scenario: Scenario) -> float:
     return 60.0 + 1.5 * scenario.duration_s / scenario.vehicle.speed
 
 
-def _child_env() -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONUNBUFFERED"] = "1"
-    # make `-m harness.cli` / `-m controllers.cli` importable from a source checkout too
-    root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return env
-
-
 def _stop(proc: Process, grace_s: float) -> str | None:
     """SIGINT, then SIGTERM, then SIGKILL; returns the last signal needed (None if it exited)."""
     if proc.poll() is not None:
@@ -348,7 +338,7 @@ def launch(
             json.dumps({"setpoints": scenario.setpoints.to_json()}, indent=2) + "\n"
         )
     timeout = default_timeout_s(scenario) if timeout_wall_s is None else timeout_wall_s
-    env = _child_env()
+    env = child_env()
     env["SITL_SEED"] = str(seed)  # the run's seed, for controllers that draw their own (fly smp)
     port = free_udp_port()
     ctl = ProcessOutcome("controller", controller_argv(scenario, port, paths, python))
