@@ -25,6 +25,7 @@ from harness.runner.launcher import (
     VehicleOptions,
     controller_argv,
     free_udp_port,
+    last_line,
     vehicle_argv,
 )
 from harness.scenario import load_scenario, loads_scenario
@@ -59,6 +60,7 @@ FAKE_CONTROLLER = textwrap.dedent(
             n += 1
             log.write(f"{float(data.decode() or 0):.3f},0.25\\n"); log.flush()
             if n >= crash_after:
+                print("fake: giving up after", n, "packets", flush=True)
                 os._exit(3)
     sys.exit(0)
     """
@@ -225,11 +227,25 @@ def test_controller_crash_mid_run_exits_1_with_complete_logs(tmp_path, fakes, mo
     ctl_out = s["processes"]["controller"]
     assert ctl_out["failed"] and ctl_out["exit_code"] == 3
     assert any("controller exited with code 3" in f for f in s["failures"])
+    # its own last word is in the summary: why it gave up, without opening controller.log
+    assert ctl_out["last_line"] == "fake: giving up after 16 packets"
+    assert any('last line: "fake: giving up after 16 packets"' in f for f in s["failures"])
     truth = read_csv_columns(out / "truth.csv")
     assert truth["time_s"][-1] == pytest.approx(20.0)  # vehicle ran to the end
     assert "LAND" in set(truth["mode"])  # failsafe visible
     assert s["criteria"][2]["verdict"] == "pass"  # failsafe_triggered
     assert (out / "controller.csv").read_text().count("\n") > 5
+
+
+def test_last_line_of_a_log(tmp_path):
+    log = tmp_path / "c.log"
+    assert last_line(log) == ""  # missing
+    log.write_text("")
+    assert last_line(log) == ""
+    log.write_text("start\n" + "x" * 10000 + "\nTraceback ...\nValueError: bad gain\n\n  \n")
+    assert last_line(log) == "ValueError: bad gain"
+    log.write_text("a\n" + "y" * 500)
+    assert last_line(log, max_chars=50) == "y" * 47 + "..."
 
 
 def test_controller_killed_by_hook_exits_1(tmp_path, fakes):

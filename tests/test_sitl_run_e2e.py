@@ -106,3 +106,34 @@ def test_fly_pid_against_realtime_vehicle(tmp_path):
     truth = read_csv_columns(out / "truth.csv")
     late = truth["time_s"] > 9
     assert np.all(np.abs(truth["agl_m"][late] - 2.0) < 0.15)
+
+
+def test_fly_through_its_ceiling_is_a_flyaway_with_its_verdict_in_the_summary(tmp_path):
+    """fly's safety layer lands a vehicle that climbs through its ceiling and exits 1: the
+    summary carries fly's own verdict, and a sweep counts the run as a fly-away, not as "never
+    airborne" (it ends the test window on the ground)."""
+    from harness.study.aggregate import result_from_summary
+
+    scen = tmp_path / "ceiling.toml"
+    scen.write_text(
+        PID_HOVER.read_text()
+        .replace('name = "pid_hover"', 'name = "pid_ceiling"')
+        .replace("duration_s = 90.0", "duration_s = 40.0")
+        .replace('"fly pid --setpoint-alt 2.0"', '"fly pid --setpoint-alt 2.0 --ceiling-m 1.2"')
+        .replace("over [30, 90]", "over [20, 40]")
+        .replace("over [10, 90]", "over [20, 40]")
+    )
+    out = tmp_path / "run"
+    args = argparse.Namespace(
+        scenario=scen, out=out, seed=None, no_plots=True, timeout=None, no_progress=True
+    )
+    assert run_command(args) == 1
+    s = json.loads((out / "summary.json").read_text())
+    ctl = s["processes"]["controller"]
+    assert ctl["exit_code"] == 1 and ctl["failed"]
+    assert "above ceiling 1.2 m" in ctl["last_line"], ctl
+    assert any("mid-run" in f and "above ceiling" in f for f in s["failures"]), s["failures"]
+    truth = read_csv_columns(out / "truth.csv")
+    assert truth["on_ground"][truth["time_s"] > 20].mean() > 0.5  # landed by fly
+    r = result_from_summary(s, 0, truth=truth, setpoint_m=2.0)
+    assert r.failure_mode == "flyaway", (r.failure_mode, r.detail)

@@ -60,6 +60,25 @@ def test_never_airborne_wrong_sign():
     assert mode == "never_airborne" and "ground" in why
 
 
+def test_flyaway_through_the_ceiling_is_not_never_airborne():
+    # climbed through fly's ceiling at 100 s, landed by it: on the ground for the whole test
+    ceiling = "SAFETY: height 10.01 m above ceiling 10 m -> LAND"
+    failures = [
+        f'controller exited with code 1 mid-run at about t=98.0 s sim; its last line: "fly: '
+        f'done (FAILED): {ceiling}; 3551 steps" (see run/controller.log)',
+        "criterion failed: airborne_fraction > 0.98 over [events[0].start, end] (value 0)",
+        "criterion failed: rmse_alt_m < 0.35 over [events[0].start, end] (value 1.937)",
+    ]
+    s = summary(passed=False, rmse=1.94, failures=failures)
+    agl = np.where(T < 100, np.minimum(T / 10, 10.0), 0.06)
+    mode, why = classify(s, **_arrays(agl), setpoint_m=SP)
+    assert mode == "flyaway" and "ceiling" in why
+    # the same words in a criterion (not the controller's verdict) do not count
+    words = [*failures[1:], "criterion failed: above ceiling"]
+    s = summary(passed=False, rmse=1.94, failures=words)
+    assert classify(s, **_arrays(agl), setpoint_m=SP)[0] == "never_airborne"
+
+
 def test_autonomous_oscillation_is_periodic():
     agl = SP + 0.8 * np.sin(2 * np.pi * T / 4.0)
     s = summary(passed=False, rmse=0.57, failures=["criterion failed: rmse_alt_m < 0.35"])

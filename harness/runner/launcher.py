@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import queue
 import re
 import signal
@@ -90,6 +91,9 @@ class ProcessOutcome:
     stopped_by: str | None = None  # None (exited by itself), "runner", "event", "timeout"
     failed: bool = False
     note: str = ""
+    last_line: str = ""
+    """The last line the process printed, kept when it failed: its own verdict (``fly: done
+    (FAILED): SAFETY: ...``) or an exception's, without opening the log."""
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -99,6 +103,7 @@ class ProcessOutcome:
             "stopped_by": self.stopped_by,
             "failed": self.failed,
             **({"note": self.note} if self.note else {}),
+            **({"last_line": self.last_line} if self.last_line else {}),
         }
 
 
@@ -581,9 +586,28 @@ def _classify_controller_exit(
         return
     ctl.failed = True
     ctl.note = f"{how} at about t={exit_s:.1f} s sim"
+    ctl.last_line = last_line(paths.controller_log)
+    said = f'; its last line: "{ctl.last_line}"' if ctl.last_line else ""
     result.failures.append(
-        f"controller {how} mid-run at about t={exit_s:.1f} s sim (see {paths.controller_log})"
+        f"controller {how} mid-run at about t={exit_s:.1f} s sim{said} (see {paths.controller_log})"
     )
+
+
+def last_line(path: Path, max_chars: int = 240, tail_bytes: int = 4096) -> str:
+    """The last non-empty line of a log file (shortened to ``max_chars``); "" if there is none
+    or the file cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - tail_bytes))
+            tail = f.read().decode("utf-8", "replace")
+    except OSError:
+        return ""
+    lines = [ln.strip() for ln in tail.splitlines() if ln.strip()]
+    if not lines:
+        return ""
+    line = lines[-1]
+    return line if len(line) <= max_chars else line[: max_chars - 3] + "..."
 
 
 def _describe_exit(code: int | None) -> str:

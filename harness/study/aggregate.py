@@ -4,6 +4,10 @@ A run is judged by ``sitl run`` (its ``summary.json``); on top of that, a failed
 one of the paper's categories (V.B) from its ``truth.csv``:
 
 - ``crash``: the crash detector fired.
+- ``flyaway``: the vehicle climbed away through the controller's safety ceiling and the
+  controller landed it (``fly``'s verdict ``SAFETY: height ... above ceiling ...``, which the
+  runner keeps in the failure as the controller's last line). The first climb's overshoot, like
+  most crashes, but upwards; without the ceiling the paper would have counted it as a crash.
 - ``never_airborne``: "the learning process picks up the wrong direction ... making the system
   unresponsive": the vehicle is on the ground for most of the test interval (or never left it).
 - ``oscillation``: "the reservoir locks into autonomous oscillations ... which dominate the
@@ -26,7 +30,12 @@ from typing import Any
 
 import numpy as np
 
-FAILURE_MODES = ("crash", "never_airborne", "oscillation", "no_recovery", "process", "other")
+FAILURE_MODES = (
+    "crash", "flyaway", "never_airborne", "oscillation", "no_recovery", "process", "other",
+)  # fmt: skip
+
+#: What ``fly``'s safety layer says when the vehicle climbs through its ceiling.
+CEILING_VERDICT = "above ceiling"
 
 
 @dataclass
@@ -124,6 +133,9 @@ def classify(
     if crashed:
         return "crash", "crash detector fired"
     failures = summary.get("failures", [])
+    if any(CEILING_VERDICT in f for f in failures if not f.startswith("criterion failed")):
+        # checked before the test window: the landing that follows leaves it on the ground
+        return "flyaway", "climbed through the controller's safety ceiling, which landed it"
     proc = [f for f in failures if not f.startswith("criterion failed")]
     crit = [f for f in failures if f.startswith("criterion failed")]
     rmse_failed = any("rmse" in f for f in crit)
