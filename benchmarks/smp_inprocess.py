@@ -222,9 +222,11 @@ def main(argv: list[str] | None = None) -> int:
     for r in results:
         print(json.dumps(r))
     ok = [r for r in results if r["passed"]]
-    rm = sorted(r["rmse"] for r in results)
+    crashed = [r["seed"] for r in results if r["crashed_at"] is not None]
+    rm = [r["rmse"] for r in results]  # NaN for a run that crashed before the test
     print(
-        f"passed {len(ok)}/{len(results)}; rmse median {np.median(rm):.3f}; takeoff median "
+        f"passed {len(ok)}/{len(results)}; crashed {len(crashed)} {crashed}; rmse median "
+        f"{np.nanmedian(rm) if not np.isnan(rm).all() else math.nan:.3f}; takeoff median "
         f"{np.median([r['takeoff_s'] or math.inf for r in results]):.1f} s; "
         f"wall/run {np.mean([r['wall_s'] for r in results]):.1f} s",
         file=sys.stderr,

@@ -133,11 +133,11 @@ def classify(
     if crashed:
         return "crash", "crash detector fired"
     failures = summary.get("failures", [])
-    if any(CEILING_VERDICT in f for f in failures if not f.startswith("criterion failed")):
-        # checked before the test window: the landing that follows leaves it on the ground
-        return "flyaway", "climbed through the controller's safety ceiling, which landed it"
     proc = [f for f in failures if not f.startswith("criterion failed")]
     crit = [f for f in failures if f.startswith("criterion failed")]
+    if any(CEILING_VERDICT in f for f in proc):
+        # checked before the test window: the landing that follows leaves it on the ground
+        return "flyaway", "climbed through the controller's safety ceiling, which landed it"
     rmse_failed = any("rmse" in f for f in crit)
     window = test_window(summary)
     if t_s is not None and agl_m is not None and window is not None:
