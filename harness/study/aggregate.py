@@ -34,7 +34,9 @@ FAILURE_MODES = (
     "crash", "flyaway", "never_airborne", "oscillation", "no_recovery", "process", "other",
 )  # fmt: skip
 
-#: What ``fly``'s safety layer says when the vehicle climbs through its ceiling.
+#: What ``fly``'s safety layer says when the vehicle climbs through its ceiling
+#: (``controllers.link.safety``; a real ``fly pid`` under a low ``--ceiling-m`` in
+#: tests/test_sitl_run_e2e.py keeps the two in step).
 CEILING_VERDICT = "above ceiling"
 
 
