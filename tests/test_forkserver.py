@@ -6,7 +6,6 @@ UDP, lockstep); each check compares with what ``subprocess.Popen`` gives for the
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -16,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+from sitl_cli import run_args
 from toml_text import tiny_smp_scenario
 
 from harness.runner import forkserver
@@ -41,10 +41,7 @@ def _env(**extra: str) -> dict[str, str]:
 
 
 def _run(scenario, out, seed, **launch) -> dict:
-    args = argparse.Namespace(
-        scenario=scenario, out=out, seed=seed, no_plots=True, timeout=120, no_progress=True
-    )
-    run_command(args, **launch)
+    run_command(run_args(scenario, out, seed=seed, no_plots=True, timeout=120), **launch)
     return json.loads((out / "summary.json").read_text())
 
 

@@ -8,7 +8,6 @@ controller's port stops answering (ICMP port unreachable). The real two-process 
 
 from __future__ import annotations
 
-import argparse
 import json
 import signal
 import subprocess
@@ -18,6 +17,7 @@ import threading
 from pathlib import Path
 
 import pytest
+from sitl_cli import run_args
 
 from harness.runner.cli import run_command
 from harness.runner.launcher import (
@@ -146,17 +146,9 @@ def write_scenario(tmp_path, ctl: Path, extra: str = "", duration: float = 20.0)
     return p
 
 
-def args_for(scenario: Path, out: Path, **kw) -> argparse.Namespace:
-    base = dict(
-        scenario=scenario, out=out, seed=None, no_plots=False, timeout=None, no_progress=True
-    )
-    base.update(kw)
-    return argparse.Namespace(**base)
-
-
 def run(scenario, out, vehicle_prefix, on_progress=None, **kw) -> int:
     return run_command(
-        args_for(scenario, out, **kw), on_progress=on_progress, vehicle_prefix=vehicle_prefix
+        run_args(scenario, out, **kw), on_progress=on_progress, vehicle_prefix=vehicle_prefix
     )
 
 
@@ -324,7 +316,7 @@ def test_vehicle_stalled_after_controller_loss(tmp_path, fakes, monkeypatch):
     monkeypatch.setenv("FAKE_CTRL_CRASH_AFTER_PACKETS", "8")
     out = tmp_path / "out"
     code = run_command(
-        args_for(write_scenario(tmp_path, ctl), out), vehicle_prefix=veh, stall_wall_s=1.5
+        run_args(write_scenario(tmp_path, ctl), out), vehicle_prefix=veh, stall_wall_s=1.5
     )
     assert code == 1
     s = summary_of(out)
@@ -353,7 +345,7 @@ def test_runs_side_by_side(tmp_path, fakes):
 def test_bad_scenario_exit_2_one_line(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text('[scenario]\nname = "x"\nduration_s = 10\n[controller]\ncommand = 3\n')
-    assert run_command(args_for(bad, tmp_path / "o")) == 2
+    assert run_command(run_args(bad, tmp_path / "o")) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0
     assert "bad.toml:5" in err and "controller.command" in err

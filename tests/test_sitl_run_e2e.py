@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import signal
 from pathlib import Path
 
 import numpy as np
 import pytest
-from sitl_cli import sitl_run
+from sitl_cli import run_args, sitl_run
 
 from harness.runner.cli import run_command
 from harness.scenario.metrics import mode_names, read_csv_columns
@@ -18,6 +17,23 @@ ROOT = Path(__file__).resolve().parents[1]
 PID_HOVER = ROOT / "scenarios" / "pid_hover.toml"
 ARTEFACTS = ("summary.json", "truth.csv", "controller.csv", "vehicle.tlog")
 PLOTS = ("altitude", "thrust", "attitude", "lateral")
+
+
+def pid_hover_variant(tmp_path: Path, name: str, *replacements: tuple[str, str]) -> Path:
+    """scenarios/pid_hover.toml renamed to ``name``, with ``(old, new)`` text replacements."""
+    text = PID_HOVER.read_text().replace('name = "pid_hover"', f'name = "{name}"')
+    for old, new in replacements:
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def run_scenario(scenario: Path, out: Path, plots: bool = False, **hooks) -> int:
+    """``sitl run SCENARIO --out OUT --no-progress`` in this process (``hooks``: e.g.
+    ``on_progress``); returns its exit code."""
+    return run_command(run_args(scenario, out, no_plots=not plots), **hooks)
 
 
 def test_sitl_run_pid_hover_passes(tmp_path):
@@ -56,10 +72,7 @@ def test_controller_killed_mid_flight_fails_safe_and_reports_failure(tmp_path):
             handles.controller.send_signal(signal.SIGKILL)
             killed.append(t_s)
 
-    args = argparse.Namespace(
-        scenario=PID_HOVER, out=out, seed=None, no_plots=False, timeout=None, no_progress=True
-    )
-    assert run_command(args, on_progress=kill_at_30s) == 1
+    assert run_scenario(PID_HOVER, out, plots=True, on_progress=kill_at_30s) == 1
     assert killed
     s = json.loads((out / "summary.json").read_text())
     assert s["passed"] is False
@@ -85,21 +98,16 @@ def test_controller_killed_mid_flight_fails_safe_and_reports_failure(tmp_path):
 
 def test_fly_pid_against_realtime_vehicle(tmp_path):
     """Nothing depends on lockstep: the same `fly pid` against a real-time paced vehicle."""
-    scen = tmp_path / "realtime_hover.toml"
-    scen.write_text(
-        PID_HOVER.read_text()
-        .replace('name = "pid_hover"', 'name = "pid_hover_realtime"')
-        .replace("duration_s = 90.0", "duration_s = 14.0")
-        .replace('clock = "lockstep"', 'clock = "realtime"\nspeed = 1.0')
-        .replace("over [30, 90]", "over [9, 14]")
-        .replace("rmse_alt_m < 0.05", "rmse_alt_m < 0.10")
-        .replace("over [10, 90]", "over [5, 14]")
-    )
+    scen = pid_hover_variant(
+        tmp_path, "pid_hover_realtime",
+        ("duration_s = 90.0", "duration_s = 14.0"),
+        ('clock = "lockstep"', 'clock = "realtime"\nspeed = 1.0'),
+        ("over [30, 90]", "over [9, 14]"),
+        ("rmse_alt_m < 0.05", "rmse_alt_m < 0.10"),
+        ("over [10, 90]", "over [5, 14]"),
+    )  # fmt: skip
     out = tmp_path / "run"
-    args = argparse.Namespace(
-        scenario=scen, out=out, seed=None, no_plots=True, timeout=None, no_progress=True
-    )
-    code = run_command(args)
+    code = run_scenario(scen, out)
     s = json.loads((out / "summary.json").read_text())
     assert code == 0, s["failures"]
     assert s["wall_time_s"] >= 13.0  # really paced at wall clock
@@ -114,20 +122,15 @@ def test_fly_through_its_ceiling_is_a_flyaway_with_its_verdict_in_the_summary(tm
     airborne" (it ends the test window on the ground)."""
     from harness.study.aggregate import result_from_summary
 
-    scen = tmp_path / "ceiling.toml"
-    scen.write_text(
-        PID_HOVER.read_text()
-        .replace('name = "pid_hover"', 'name = "pid_ceiling"')
-        .replace("duration_s = 90.0", "duration_s = 40.0")
-        .replace('"fly pid --setpoint-alt 2.0"', '"fly pid --setpoint-alt 2.0 --ceiling-m 1.2"')
-        .replace("over [30, 90]", "over [20, 40]")
-        .replace("over [10, 90]", "over [20, 40]")
-    )
+    scen = pid_hover_variant(
+        tmp_path, "pid_ceiling",
+        ("duration_s = 90.0", "duration_s = 40.0"),
+        ('"fly pid --setpoint-alt 2.0"', '"fly pid --setpoint-alt 2.0 --ceiling-m 1.2"'),
+        ("over [30, 90]", "over [20, 40]"),
+        ("over [10, 90]", "over [20, 40]"),
+    )  # fmt: skip
     out = tmp_path / "run"
-    args = argparse.Namespace(
-        scenario=scen, out=out, seed=None, no_plots=True, timeout=None, no_progress=True
-    )
-    assert run_command(args) == 1
+    assert run_scenario(scen, out) == 1
     s = json.loads((out / "summary.json").read_text())
     ctl = s["processes"]["controller"]
     assert ctl["exit_code"] == 1 and ctl["failed"]
