@@ -101,6 +101,7 @@ FAKE_VEHICLE = textwrap.dedent(
                 if mode_env == "hang" and t >= 2:
                     time.sleep(3600)
                 if mode_env == "fail" and t >= 3:
+                    print("fake vehicle: giving up", file=sys.stderr, flush=True)
                     sys.exit(4)
             if lost:
                 mode = "LAND"; alt = max(0.0, alt - 0.5 / hz)
@@ -296,6 +297,7 @@ def test_vehicle_failure_exits_1(tmp_path, fakes, monkeypatch):
     s = summary_of(out)
     assert s["exit_codes"]["vehicle"] == 4
     assert any("vehicle exited with code 4" in f for f in s["failures"])
+    assert s["processes"]["vehicle"]["last_line"] == "fake vehicle: giving up"
 
 
 def test_wall_clock_timeout(tmp_path, fakes, monkeypatch):

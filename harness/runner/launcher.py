@@ -482,7 +482,7 @@ def launch(
         elif veh.returncode != 0 and not result.timed_out:
             veh.failed = True
             veh.note = _describe_exit(veh.returncode)
-            result.failures.append(f"vehicle {veh.note} (see {paths.vehicle_log})")
+            _report_failure(result, veh, f"vehicle {veh.note}", paths.vehicle_log)
         elif result.timed_out:
             veh.failed = True
         if cproc.poll() is None and not (result.timed_out or stalled):
@@ -586,11 +586,17 @@ def _classify_controller_exit(
         return
     ctl.failed = True
     ctl.note = f"{how} at about t={exit_s:.1f} s sim"
-    ctl.last_line = last_line(paths.controller_log)
-    said = f'; its last line: "{ctl.last_line}"' if ctl.last_line else ""
-    result.failures.append(
-        f"controller {how} mid-run at about t={exit_s:.1f} s sim{said} (see {paths.controller_log})"
+    _report_failure(
+        result, ctl, f"controller {how} mid-run at about t={exit_s:.1f} s sim", paths.controller_log
     )
+
+
+def _report_failure(result: LaunchResult, proc: ProcessOutcome, what: str, log: Path) -> None:
+    """A process failure in the run's failures, with the process's last line (its own verdict,
+    or an exception's) kept in its outcome and quoted, and the log that has the rest."""
+    proc.last_line = last_line(log)
+    said = f'; its last line: "{proc.last_line}"' if proc.last_line else ""
+    result.failures.append(f"{what}{said} (see {log})")
 
 
 def last_line(path: Path, max_chars: int = 240, tail_bytes: int = 4096) -> str:
