@@ -18,8 +18,10 @@ from harness.autopilot.params import ParameterTable
 from harness.dynamics.state import IDLE_COMMAND, VehicleState
 
 
-def param_value(name: str, value: float):
-    return SimpleNamespace(get_type=lambda: "PARAM_VALUE", param_id=name, param_value=value)
+def param_value(name: str, value: float, param_type: int = 6):
+    return SimpleNamespace(
+        get_type=lambda: "PARAM_VALUE", param_id=name, param_value=value, param_type=param_type
+    )
 
 
 def bound(allow_write=False) -> ArduPilotFlavor:
@@ -46,11 +48,13 @@ def test_guid_options_read_then_refuse():
     f = bound()
     sent = f.outgoing(0.0)
     names = [a[1][2] for a in sent]
-    assert names == [b"GUID_OPTIONS", b"GUID_TIMEOUT", b"FS_GCS_ENABLE"]
+    assert names == [
+        b"GUID_OPTIONS", b"MOT_THST_HOVER", b"SIM_THR_DEADBAND", b"GUID_TIMEOUT", b"FS_GCS_ENABLE"
+    ]  # fmt: skip
     assert all(m == "param_request_read_send" and a[3] == -1 for m, a in sent)
     assert f.outgoing(0.5) == []  # retry only after 1 s of vehicle time
     assert f.preflight_problem() is not None and f.refusal() is None
-    f.on_message(param_value("GUID_OPTIONS", 0.0))
+    f.on_param_value(param_value("GUID_OPTIONS", 0.0))
     assert not f.thrust_is_raw()
     msg = f.refusal()
     assert msg and "GUID_OPTIONS = 0" in msg and "climb-rate demand" in msg
@@ -68,29 +72,54 @@ def test_guid_options_unreadable_refused():
 
 def test_guid_options_bit3_set_flies():
     f = bound()
-    f.on_message(param_value("GUID_OPTIONS", 8.0))
-    assert f.thrust_is_raw() and f.preflight_problem() is None and f.refusal() is None
+    f.on_param_value(param_value("GUID_OPTIONS", 8.0))
+    assert f.thrust_is_raw() and f.refusal() is None
+    assert "MOT_THST_HOVER" in f.preflight_problem()  # the thrust model is read before arming
+    f.on_param_value(param_value("MOT_THST_HOVER", 0.39, param_type=9))
+    for t in range(7):  # a real ArduCopter has no SIM_THR_DEADBAND: given up after 5 requests
+        f.outgoing(float(t))
+    assert f.preflight_problem() is None and f.refusal() is None
     assert "raw thrust" in f.pop_notes()[0]
+    model = f.thrust_model()
+    assert (model.hover_norm, model.idle_norm) == (0.39, 0.0) and "no dead band" in model.source
+
+
+def test_thrust_model_of_our_vehicle_is_the_reference():
+    """sitl vehicle reports its dead band: fly's policies then keep their built-in numbers
+    bit for bit (the learner's runs on our airframe keep their bytes)."""
+    from controllers.policies.base import REFERENCE_THRUST
+
+    f = flavor_for(12)
+    f.bind(1, 1)
+    f.on_param_value(param_value("MPC_THR_HOVER", 0.63, param_type=9))
+    f.on_param_value(param_value("SIM_THR_DEADBAND", 0.40, param_type=9))
+    model = f.thrust_model()
+    assert model.same_numbers(REFERENCE_THRUST)
+    assert model.from_model(0.61, REFERENCE_THRUST) == 0.61
+    px4_sih = type(model)(hover_norm=0.5)
+    assert px4_sih.from_model(REFERENCE_THRUST.hover_norm, REFERENCE_THRUST) == pytest.approx(0.5)
+    assert px4_sih.from_model(0.40, REFERENCE_THRUST) == 0.0  # the dead band edge: no lift
 
 
 def test_allow_param_write_sets_bit3_and_waits_for_echo():
     f = bound(allow_write=True)
     f.outgoing(0.0)
-    f.on_message(param_value("GUID_OPTIONS", 2.0))
+    f.on_param_value(param_value("GUID_OPTIONS", 2.0))
     writes = [a for m, a in f.outgoing(1.0) if m == "param_set_send"]
     assert writes == [(1, 1, b"GUID_OPTIONS", 10.0, 6)]  # other bits kept, INT32
     assert f.preflight_problem() is not None  # not before the echo
-    f.on_message(param_value("GUID_OPTIONS", 10.0))
-    assert f.thrust_is_raw() and f.preflight_problem() is None and f.refusal() is None
+    f.on_param_value(param_value("GUID_OPTIONS", 10.0))
+    assert f.thrust_is_raw() and f.refusal() is None
+    assert "GUID_OPTIONS" not in f.preflight_problem()  # only the thrust model is left to read
     assert any("GUID_OPTIONS set to 10 (was 2" in n for n in f.pop_notes())
 
 
 def test_param_write_not_accepted_refused():
     f = bound(allow_write=True)
-    f.on_message(param_value("GUID_OPTIONS", 0.0))
+    f.on_param_value(param_value("GUID_OPTIONS", 0.0))
     for i in range(8):
         f.outgoing(float(i))
-        f.on_message(param_value("GUID_OPTIONS", 0.0))  # vehicle echoes the old value
+        f.on_param_value(param_value("GUID_OPTIONS", 0.0))  # vehicle echoes the old value
     msg = f.refusal()
     assert msg and "did not accept the write" in msg
 
@@ -195,7 +224,7 @@ def test_gcs_failsafe(ap):
 
 def test_guid_options_cleared_in_flight_is_noticed():
     f = bound()
-    f.on_message(param_value("GUID_OPTIONS", 8.0))
+    f.on_param_value(param_value("GUID_OPTIONS", 8.0))
     assert f.thrust_is_raw()
-    f.on_message(param_value("GUID_OPTIONS", 0.0))  # somebody else changed it: broadcast
+    f.on_param_value(param_value("GUID_OPTIONS", 0.0))  # somebody else changed it: broadcast
     assert not f.thrust_is_raw()

@@ -190,3 +190,13 @@ def test_wrapper_overhead_small():
         best_tick = min(best_tick, time.perf_counter() - t)
     # target: < 100 us per tick where 10 raw steps cost ~65 us; relative, so machine load cancels
     assert best_tick < 1.7 * best_raw, (best_tick / n * 1e6, best_raw / n * 1e6)
+
+
+def test_reported_dead_band_is_the_models():
+    """SIM_THR_DEADBAND (what fly reads to build its thrust model) is the JSBSim model's own
+    fcs/smp/deadband-norm: the two cannot drift apart."""
+    from harness.autopilot.params import ParameterTable
+
+    f = QuadrotorFdm()
+    model_value = f.get_property("fcs/smp/deadband-norm")
+    assert ParameterTable.px4_defaults()["SIM_THR_DEADBAND"] == pytest.approx(model_value)

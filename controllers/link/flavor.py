@@ -10,9 +10,14 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+from ..policies.base import ThrustModel
 from .connection import mavlink
+from .params import ParamReader
 
 NAN = float("nan")
+#: Our simulator's dead-band edge (``sitl vehicle``, both flavours); real autopilots map thrust
+#: themselves and have no such parameter, so its absence means "no dead band".
+DEADBAND_PARAM = "SIM_THR_DEADBAND"
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,6 +30,10 @@ class CommandSpec:
 
 
 def _params(*p: float) -> tuple[float, float, float, float, float, float, float]:
+    """Seven COMMAND_LONG params, the unused ones 0. Never NaN unless the command gives NaN a
+    meaning the autopilot honours ("current position" in PX4's NAV_LAND): ArduPilot's SITL traps
+    floating-point exceptions and aborts on a NaN it computes on (an arm with NaN in params 2-7
+    killed it), and MAVProxy and QGroundControl send 0 there."""
     full = list(p) + [0.0] * (7 - len(p))
     return tuple(full)  # type: ignore[return-value]
 
@@ -52,9 +61,10 @@ def interval_us(rate_hz: float) -> float:
 class AutopilotFlavor(ABC):
     """What the link layer needs to know about one autopilot family.
 
-    Stateless apart from :meth:`on_message`, which lets a flavour watch traffic (e.g. parameter
-    values) for its own pre-flight checks, and :meth:`outgoing`, which lets it send its own
-    requests (e.g. PARAM_REQUEST_READ) once per step, on vehicle time.
+    Stateless apart from the parameters it reads before arming (:class:`ParamReader`: the
+    requests go out through :meth:`outgoing` once per step, on vehicle time, the answers come
+    in through :meth:`on_param_value`): the hover thrust for :meth:`thrust_model`, and whatever a
+    flavour's own pre-flight checks need.
     """
 
     name: str = "?"
@@ -68,6 +78,19 @@ class AutopilotFlavor(ABC):
     failsafe_note: str = "the autopilot's failsafe takes over"
     #: The user allowed ``fly`` to change autopilot parameters (``--allow-param-write``).
     allow_param_write: bool = False
+    #: PARAM_VALUE packs integer types bytewise (PX4).
+    param_bytewise: bool = False
+    #: The autopilot's hover thrust parameter (0..1), the feed-forward of :meth:`thrust_model`.
+    HOVER_PARAM: str = ""
+    #: Parameters without which ``fly`` refuses to fly.
+    REQUIRED_PARAMS: tuple[str, ...] = ()
+    #: Parameters read for the log, where the autopilot has them.
+    OPTIONAL_PARAMS: tuple[str, ...] = ()
+
+    def __init__(self) -> None:
+        names = (*self.REQUIRED_PARAMS, self.HOVER_PARAM, DEADBAND_PARAM, *self.OPTIONAL_PARAMS)
+        self.params = ParamReader([n for n in names if n], bytewise=self.param_bytewise)
+        self._notes: list[str] = []
 
     def bind(self, target_system: int, target_component: int) -> None:
         """The autopilot's ids, once its first HEARTBEAT arrived."""
@@ -89,14 +112,10 @@ class AutopilotFlavor(ABC):
         return out
 
     def arm_command(self) -> CommandSpec:
-        return CommandSpec(
-            mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0, NAN, NAN, NAN, NAN, NAN, NAN), "ARM"
-        )
+        return CommandSpec(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, _params(1.0), "ARM")
 
     def disarm_command(self) -> CommandSpec:
-        return CommandSpec(
-            mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0, NAN, NAN, NAN, NAN, NAN, NAN), "DISARM"
-        )
+        return CommandSpec(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, _params(0.0), "DISARM")
 
     @abstractmethod
     def attitude_mode_command(self) -> CommandSpec:
@@ -118,16 +137,56 @@ class AutopilotFlavor(ABC):
     def is_landing_mode(self, custom_mode: int) -> bool:
         """True when HEARTBEAT.custom_mode is the autopilot's own landing mode."""
 
-    def on_message(self, msg) -> None:  # noqa: B027 - optional hook
-        """See every incoming message from the autopilot (default: nothing)."""
+    # -- parameters
+    def on_param_value(self, msg) -> None:
+        """A PARAM_VALUE from the autopilot (every one: also the broadcast after a change)."""
+        got = self.params.on_param_value(msg)
+        if got is not None:
+            self._on_param(*got)
+
+    def _on_param(self, name: str, value: float, first: bool) -> None:
+        """One of our parameters arrived (``first``: its first value)."""
+        if first and name == self.HOVER_PARAM:
+            self._notes.append(f"{name} = {value:g}: hover thrust feed-forward")
+        elif first and name == DEADBAND_PARAM:
+            self._notes.append(f"{name} = {value:g}: thrust dead band (simulated airframe)")
+
+    def thrust_model(self) -> ThrustModel | None:
+        """What the autopilot reported about its thrust, or None (policies keep their own)."""
+        hover = self.params.values.get(self.HOVER_PARAM)
+        if hover is None:
+            return None
+        idle = self.params.values.get(DEADBAND_PARAM)
+        source = f"{self.HOVER_PARAM} {hover:g}" + (
+            f", {DEADBAND_PARAM} {idle:g}" if idle is not None else ", no dead band"
+        )
+        try:
+            return ThrustModel(hover_norm=hover, idle_norm=idle or 0.0, source=source)
+        except ValueError as exc:
+            self._notes.append(f"warning: ignoring the autopilot's thrust numbers ({exc})")
+            return None
 
     def preflight_problem(self) -> str | None:
         """A reason not to fly yet with this autopilot (None = fine). Checked before arming."""
+        log_only = self.OPTIONAL_PARAMS
+        pending = [n for n in self.params.pending() if n not in log_only]
+        if pending:
+            return f"waiting for parameters {', '.join(pending)} (PARAM_REQUEST_READ)"
         return None
 
     def refusal(self) -> str | None:
         """A reason never to fly with this autopilot as configured (exit 1 at once), or None."""
+        for name in self.REQUIRED_PARAMS:
+            if self.params.given_up(name):
+                n = self.params.attempts_made(name)
+                return (
+                    f"no PARAM_VALUE for {name} after {n} requests: {self._why_required(name)}; "
+                    "refusing to fly"
+                )
         return None
+
+    def _why_required(self, name: str) -> str:
+        return f"{self.name} needs {name}"
 
     def thrust_is_raw(self) -> bool:
         """SET_ATTITUDE_TARGET.thrust is raw collective 0..1 (not a climb-rate demand)."""
@@ -135,11 +194,12 @@ class AutopilotFlavor(ABC):
 
     def outgoing(self, t_s: float) -> list[tuple[str, tuple]]:
         """Extra messages to send this step as ``(pymavlink *_send method name, args)``."""
-        return []
+        return self.params.request_messages(t_s, self.target_system, self.target_component)
 
     def pop_notes(self) -> list[str]:
         """Log lines the flavour wants printed (e.g. parameter values it read)."""
-        return []
+        out, self._notes = self._notes, []
+        return out
 
     def arm_retryable(self, result: int | None) -> bool:
         """An arm refusal with this MAV_RESULT is worth retrying (pre-arm checks may pass)."""
@@ -185,6 +245,8 @@ class Px4Flavor(AutopilotFlavor):
 
     name = "PX4"
     failsafe_note = "PX4's offboard-loss failsafe (COM_OBL_RC_ACT after COM_OF_LOSS_T) takes over"
+    param_bytewise = True
+    HOVER_PARAM = "MPC_THR_HOVER"
 
     def attitude_mode_command(self) -> CommandSpec:
         return CommandSpec(
@@ -195,6 +257,7 @@ class Px4Flavor(AutopilotFlavor):
 
     def land_commands(self) -> list[CommandSpec]:
         return [
+            # NaN yaw and position: "where you are", as MAVSDK's land() sends it to PX4
             CommandSpec(mavlink.MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, NAN, NAN, NAN, NAN), "NAV_LAND"),
             CommandSpec(
                 mavlink.MAV_CMD_DO_SET_MODE,
@@ -232,8 +295,6 @@ AC_GUIDED_NOGPS = 20
 AC_LAND = 9
 #: GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET.thrust is thrust; clear = climb-rate demand.
 GUID_OPTIONS_THRUST_AS_THRUST = 1 << 3
-PARAM_RETRY_S = 1.0  # vehicle seconds between PARAM_REQUEST_READ / PARAM_SET attempts
-PARAM_ATTEMPTS = 5
 
 
 class ArduPilotFlavor(AutopilotFlavor):
@@ -255,16 +316,15 @@ class ArduPilotFlavor(AutopilotFlavor):
         "ArduCopter levels and holds altitude after GUID_TIMEOUT without attitude targets, "
         "then its GCS failsafe (FS_GCS_ENABLE) acts if enabled"
     )
-    #: read before arming; only GUID_OPTIONS is required
-    PARAMS = ("GUID_OPTIONS", "GUID_TIMEOUT", "FS_GCS_ENABLE")
+    HOVER_PARAM = "MOT_THST_HOVER"
+    REQUIRED_PARAMS = ("GUID_OPTIONS",)
+    OPTIONAL_PARAMS = ("GUID_TIMEOUT", "FS_GCS_ENABLE")
 
     def __init__(self) -> None:
-        self.values: dict[str, float] = {}
-        self._reads: dict[str, tuple[int, float]] = {}  # name -> (attempts, last sent t)
-        self._writes = (0, -math.inf)
+        super().__init__()
+        self._writes = (0, -math.inf)  # PARAM_SET attempts, last sent t
         self._write_value: int | None = None
         self._original_options: int | None = None
-        self._notes: list[str] = []
 
     # -- modes
     def attitude_mode_command(self) -> CommandSpec:
@@ -281,7 +341,7 @@ class ArduPilotFlavor(AutopilotFlavor):
                 _params(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AC_LAND),
                 "DO_SET_MODE LAND",
             ),
-            CommandSpec(mavlink.MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, NAN, NAN, NAN, NAN), "NAV_LAND"),
+            CommandSpec(mavlink.MAV_CMD_NAV_LAND, _params(), "NAV_LAND"),
         ]
 
     def mode_name(self, custom_mode: int) -> str:
@@ -302,22 +362,19 @@ class ArduPilotFlavor(AutopilotFlavor):
 
     # -- parameters
     def _options(self) -> int | None:
-        v = self.values.get("GUID_OPTIONS")
+        v = self.params.values.get("GUID_OPTIONS")
         return None if v is None else round(v)
 
-    def on_message(self, msg) -> None:
-        if msg.get_type() != "PARAM_VALUE":
-            return
-        name = msg.param_id
-        if isinstance(name, bytes):
-            name = name.decode("ascii", "replace")
-        name = name.split("\x00", 1)[0]
-        if name not in self.PARAMS or not math.isfinite(msg.param_value):
-            return
-        first = name not in self.values
-        self.values[name] = float(msg.param_value)  # ArduPilot: C cast, not bytewise
+    def _why_required(self, name: str) -> str:
+        return (
+            "cannot tell whether SET_ATTITUDE_TARGET thrust is raw thrust or a climb rate"
+            if name == "GUID_OPTIONS"
+            else super()._why_required(name)
+        )
+
+    def _on_param(self, name: str, value: float, first: bool) -> None:
         if name == "GUID_OPTIONS":
-            opts = self._options()
+            opts = round(value)
             if first:
                 self._original_options = opts
                 self._notes.append(
@@ -331,26 +388,20 @@ class ArduPilotFlavor(AutopilotFlavor):
                     "echoed): thrust is raw thrust"
                 )
         elif first and name == "GUID_TIMEOUT":
-            self._notes.append(f"GUID_TIMEOUT = {msg.param_value:g} s (no attitude target for "
+            self._notes.append(f"GUID_TIMEOUT = {value:g} s (no attitude target for "
                                "that long: level, climb 0)")  # fmt: skip
         elif first and name == "FS_GCS_ENABLE":
-            v = round(msg.param_value)
+            v = round(value)
             self._notes.append(f"FS_GCS_ENABLE = {v}" + (" (GCS failsafe off)" if v == 0 else ""))
+        else:
+            super()._on_param(name, value, first)
 
     def outgoing(self, t_s: float) -> list[tuple[str, tuple]]:
-        out = []
-        ts, tc = self.target_system, self.target_component
-        for name in self.PARAMS:
-            if name in self.values:
-                continue
-            n, last = self._reads.get(name, (0, -math.inf))
-            if n < PARAM_ATTEMPTS and t_s - last >= PARAM_RETRY_S:
-                self._reads[name] = (n + 1, t_s)
-                out.append(("param_request_read_send", (ts, tc, name.encode(), -1)))
+        out = super().outgoing(t_s)
         opts = self._options()
         if opts is not None and not opts & GUID_OPTIONS_THRUST_AS_THRUST and self.allow_param_write:
             n, last = self._writes
-            if n < PARAM_ATTEMPTS and t_s - last >= PARAM_RETRY_S:
+            if n < self.params.attempts and t_s - last >= self.params.retry_s:
                 self._write_value = opts | GUID_OPTIONS_THRUST_AS_THRUST
                 if n == 0:
                     self._notes.append(
@@ -360,13 +411,9 @@ class ArduPilotFlavor(AutopilotFlavor):
                 self._writes = (n + 1, t_s)
                 out.append((
                     "param_set_send",
-                    (ts, tc, b"GUID_OPTIONS", float(self._write_value),
-                     mavlink.MAV_PARAM_TYPE_INT32),
+                    (self.target_system, self.target_component, b"GUID_OPTIONS",
+                     float(self._write_value), mavlink.MAV_PARAM_TYPE_INT32),
                 ))  # fmt: skip
-        return out
-
-    def pop_notes(self) -> list[str]:
-        out, self._notes = self._notes, []
         return out
 
     def thrust_is_raw(self) -> bool:
@@ -378,20 +425,13 @@ class ArduPilotFlavor(AutopilotFlavor):
             return "waiting for GUID_OPTIONS (PARAM_REQUEST_READ)"
         if not self.thrust_is_raw():
             return "waiting for the GUID_OPTIONS write to be echoed"
-        return None
+        return super().preflight_problem()
 
     def refusal(self) -> str | None:
+        refused = super().refusal()
         opts = self._options()
-        if opts is None:
-            n, _ = self._reads.get("GUID_OPTIONS", (0, 0.0))
-            if n >= PARAM_ATTEMPTS:
-                return (
-                    f"no PARAM_VALUE for GUID_OPTIONS after {n} requests: cannot tell whether "
-                    "SET_ATTITUDE_TARGET thrust is raw thrust or a climb rate; refusing to fly"
-                )
-            return None
-        if opts & GUID_OPTIONS_THRUST_AS_THRUST:
-            return None
+        if refused is not None or opts is None or opts & GUID_OPTIONS_THRUST_AS_THRUST:
+            return refused
         if not self.allow_param_write:
             return (
                 f"ArduPilot GUID_OPTIONS = {opts}: bit 3 (8) is clear, so SET_ATTITUDE_TARGET "
@@ -401,7 +441,7 @@ class ArduPilotFlavor(AutopilotFlavor):
                 f"{opts | GUID_OPTIONS_THRUST_AS_THRUST}), or run fly with --allow-param-write"
             )
         n, _last = self._writes
-        if n >= PARAM_ATTEMPTS:
+        if n >= self.params.attempts:
             return (
                 f"GUID_OPTIONS is still {opts} after {n} PARAM_SET attempts to "
                 f"{self._write_value}: the autopilot did not accept the write; refusing to fly"

@@ -64,7 +64,7 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 #: The message types ``Session._dispatch`` handles itself (the estimate's sources aside).
 SESSION_MESSAGES = (
     "LOCAL_POSITION_NED", "HEARTBEAT", "COMMAND_ACK", "SYS_STATUS", "EXTENDED_SYS_STATE",
-    "STATUSTEXT",
+    "STATUSTEXT", "PARAM_VALUE",
 )  # fmt: skip
 
 
@@ -129,7 +129,6 @@ class Session:
         self._setpoint: SetpointFramer | None = None
         self._backlog: deque = deque()  # parsed, not yet dispatched (see _read)
         self.flavor: AutopilotFlavor | None = None
-        self._flavor_watch = None  # flavor.on_message when the flavour overrides it
         self.cmds: CommandManager | None = None
         self.target_system = 0
         self.target_component = 0
@@ -394,10 +393,7 @@ class Session:
         self.flavor = flavor_for(msg.autopilot)
         self.flavor.bind(self.target_system, self.target_component)
         self.flavor.allow_param_write = self.cfg.allow_param_write
-        # the flavour's message hook, unless it is the base class's no-op
-        hook = type(self.flavor).on_message
-        self._flavor_watch = None if hook is AutopilotFlavor.on_message else self.flavor.on_message
-        if self._flavor_watch is None and self._parser is not None:
+        if self._parser is not None:
             # nobody else reads messages: frames of other types (GPS, battery, ... about one in
             # seven) are still CRC-checked but not decoded
             names = (*SESSION_MESSAGES, *EstimateBuilder.SOURCES)
@@ -508,9 +504,11 @@ class Session:
             self.say(f"vehicle says: {text}")
             if self.flavor is not None and self.flavor.is_prearm_text(text):
                 self._prearm_text = text
+        elif mtype == "PARAM_VALUE":
+            if self.flavor is not None:
+                self.flavor.on_param_value(msg)
+            return False
         self.builder.on_typed(mtype, msg)
-        if self._flavor_watch is not None:
-            self._flavor_watch(msg)
         return False
 
     def _on_heartbeat(self, msg) -> None:
@@ -667,6 +665,7 @@ class Session:
                     for pc in self._stream_cmds:
                         if pc.state is not CommandState.ACCEPTED:
                             self.event(f"warning: {pc.spec.name} {pc.result_name}")
+                    self._hand_over_thrust_model()
                     _ok, why = prearm_ok(self.sys_status)
                     self.event(f"on ground, {why} -> ARM")
                     self._arm_cmd = self.cmds.submit(self.flavor.arm_command())
@@ -734,6 +733,22 @@ class Session:
             self.exit_code = EXIT_FAILED
             self.reason = why
             self._begin_land(why)
+
+    def _hand_over_thrust_model(self) -> None:
+        """Tell the policy what the autopilot's thrust means (see ``ThrustModel``), once."""
+        configure = getattr(self.policy, "set_thrust_model", None)
+        if configure is None:
+            return
+        model = self.flavor.thrust_model()
+        if model is None:
+            self.event(
+                f"warning: no {self.flavor.HOVER_PARAM} from the autopilot: the policy keeps its "
+                "built-in thrust numbers"
+            )
+            return
+        configure(model)
+        self.event(f"thrust model: hover {model.hover_norm:g}, dead band {model.idle_norm:g} "
+                   f"({model.source})")  # fmt: skip
 
     def _arming_gate(self, est: Estimate) -> str | None:
         if not getattr(self.cfg.state_source, "ready", True):

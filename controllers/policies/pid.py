@@ -30,13 +30,13 @@ import math
 from dataclasses import dataclass, field
 
 from ..frames import GRAVITY_MPS2
-from .base import AttitudeThrust
+from .base import REFERENCE_THRUST, AttitudeThrust, ThrustModel
 
 #: Dead-band edge of our aircraft (aircraft/README.md: c <= 0.40 idles the props).
-DEFAULT_THRUST_OFFSET = 0.40
+DEFAULT_THRUST_OFFSET = REFERENCE_THRUST.idle_norm
 #: Hover command of our aircraft out of ground effect (aircraft/README.md: 0.627; the PID's
 #: integrator settled at 0.626 in the noise-free lockstep hover at 2 m).
-DEFAULT_HOVER_THRUST = 0.63
+DEFAULT_HOVER_THRUST = REFERENCE_THRUST.hover_norm
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,8 +72,9 @@ class PidConfig:
     north_sp_m: float = 0.0
     east_sp_m: float = 0.0
     yaw_sp_rad: float | None = None  # None: hold the heading at take-over
-    thrust_offset: float = DEFAULT_THRUST_OFFSET  # dead-band edge [0..1]
-    hover_thrust: float = DEFAULT_HOVER_THRUST  # feed-forward at hover [0..1]
+    # None: what the autopilot reports (set_thrust_model), else our F450's numbers
+    thrust_offset: float | None = None  # dead-band edge [0..1]
+    hover_thrust: float | None = None  # feed-forward at hover [0..1]
     thrust_min: float = 0.0
     thrust_max: float = 0.9
     altitude: AltitudeGains = field(default_factory=AltitudeGains)
@@ -124,12 +125,28 @@ class PidPolicy:
 
     def __init__(self, config: PidConfig | None = None) -> None:
         self.cfg = config or PidConfig()
+        self.thrust_model = REFERENCE_THRUST
+        self._hover, self._offset = self._thrust_numbers()
         self._t_prev: float | None = None
         self.alt_ref = 0.0
         self.alt_i = 0.0
         self.vel_i = [0.0, 0.0]
         self.yaw_sp = 0.0
         self._last_thrust = 0.0
+
+    def _thrust_numbers(self) -> tuple[float, float]:
+        """(hover, dead-band edge): the options where given, else the vehicle's model."""
+        c, m = self.cfg, self.thrust_model
+        return (
+            m.hover_norm if c.hover_thrust is None else c.hover_thrust,
+            m.idle_norm if c.thrust_offset is None else c.thrust_offset,
+        )
+
+    def set_thrust_model(self, model: ThrustModel) -> None:
+        """The autopilot's thrust model (see :class:`~controllers.policies.base.ThrustModel`);
+        ``--hover-thrust`` / ``--thrust-offset`` given on the command line still win."""
+        self.thrust_model = model
+        self._hover, self._offset = self._thrust_numbers()
 
     def reset(self, estimate) -> None:
         self._t_prev = None
@@ -149,7 +166,7 @@ class PidPolicy:
         agl = est.agl_m
         err, p_term, i_term, d_term, a_z = self._vertical(est, agl, dt)
         roll, pitch, vn_ref, ve_ref, a_n, a_e = self._lateral(est, agl, dt)
-        thrust = thrust_from_accel(a_z, cfg.hover_thrust, cfg.thrust_offset, roll, pitch)
+        thrust = thrust_from_accel(a_z, self._hover, self._offset, roll, pitch)
         thrust = clamp(thrust, cfg.thrust_min, cfg.thrust_max)
         self._last_thrust = thrust
         signals = {
@@ -191,7 +208,7 @@ class PidPolicy:
         d_term = ga.kd * (climb_ref - climb)
         saturated_up = self._last_thrust >= cfg.thrust_max and err > 0
         saturated_dn = self._last_thrust <= cfg.thrust_min and err < 0
-        on_ground_idle = self._last_thrust < cfg.thrust_offset and err > 0 and agl < 0.3
+        on_ground_idle = self._last_thrust < self._offset and err > 0 and agl < 0.3
         if not (saturated_up or saturated_dn or on_ground_idle) and ga.ki > 0:
             self.alt_i += err * dt
             lim = ga.i_limit_mps2 / ga.ki

@@ -61,16 +61,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--thrust-offset",
         type=float,
-        default=DEFAULT_THRUST_OFFSET,
+        default=None,
         metavar="NORM",
-        help="dead-band edge of the thrust command: props idle below it [0..1]",
+        help="dead-band edge of the thrust command: props idle below it [0..1]; default: what "
+        "the autopilot reports (SIM_THR_DEADBAND of sitl vehicle; 0 on PX4 and ArduPilot), "
+        f"else {DEFAULT_THRUST_OFFSET}",
     )
     g.add_argument(
         "--hover-thrust",
         type=float,
-        default=DEFAULT_HOVER_THRUST,
+        default=None,
         metavar="NORM",
-        help="feed-forward thrust command at hover [0..1]; the integrator trims it",
+        help="feed-forward thrust command at hover [0..1]; the integrator trims it; default: "
+        "the autopilot's MPC_THR_HOVER (PX4) / MOT_THST_HOVER (ArduPilot), "
+        f"else {DEFAULT_HOVER_THRUST}",
     )
     g = p.add_argument_group("PID gains")
     g.add_argument(
@@ -149,6 +153,9 @@ class ScheduledPid:
         self.signal_names = policy.signal_names
         self.entries = sorted(entries, key=lambda e: float(e["t_s"]))
         self._index = -1
+
+    def set_thrust_model(self, model) -> None:
+        self.policy.set_thrust_model(model)
 
     def reset(self, estimate) -> None:
         self.policy.reset(estimate)

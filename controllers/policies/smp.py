@@ -35,7 +35,7 @@ from ..learning.reservoir import Reservoir
 from ..learning.rewards import hover_reward
 from ..learning.schedule import Phase
 from . import PolicyEntry, register
-from .base import AttitudeThrust
+from .base import REFERENCE_THRUST, AttitudeThrust, ThrustModel
 from .pid import PidConfig, PidPolicy
 
 _PHASE_CODE = {Phase.WASHOUT: 0.0, Phase.LEARNING: 1.0, Phase.TESTING: 2.0, Phase.DONE: 3.0}
@@ -182,6 +182,7 @@ class SmpPolicy:
     def __init__(self, config: SmpConfig | None = None) -> None:
         self.cfg = config or SmpConfig()
         self.lateral = PidPolicy(PidConfig(alt_sp_m=self.cfg.alt_sp_m))
+        self.thrust_model = REFERENCE_THRUST
         self.primitive: SensorimotorPrimitive | None = None
         self.delay: DelayEstimate | None = None
         self._bump: np.ndarray | None = None
@@ -327,6 +328,13 @@ class SmpPolicy:
             roll = pitch = 0.0
         return AttitudeThrust(float(roll), float(pitch), att.yaw_rad, att.thrust_norm)
 
+    def set_thrust_model(self, model: ThrustModel) -> None:
+        """The learner keeps thinking in our F450's thrust (its priors, the bump, exploration
+        are in those units); its command is mapped onto the vehicle's model relative to hover,
+        so a vehicle that hovers at 0.5 with no dead band gets the same lift per unit."""
+        self.thrust_model = model
+        self.lateral.set_thrust_model(model)
+
     def reset(self, estimate) -> None:
         self.lateral.reset(estimate)
 
@@ -393,7 +401,8 @@ class SmpPolicy:
                 self._states.append(self.primitive.reservoir.r.astype(np.float32))
                 self._state_rows.append((t_s, phase, p, thrust))
         self._n_steps += 1
-        cmd = AttitudeThrust(roll, pitch, yaw, thrust)
+        vehicle_thrust = self.thrust_model.from_model(thrust, REFERENCE_THRUST)
+        cmd = AttitudeThrust(roll, pitch, yaw, vehicle_thrust)
         self._last = (cmd, signals)
         return cmd, signals
 

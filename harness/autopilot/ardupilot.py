@@ -148,6 +148,9 @@ ARDUPILOT_SPECS: tuple[ParamSpec, ...] = (
     _i("SYSID_MYGCS", 255, 1, 255, "System id of the GCS whose heartbeat the failsafe watches"),
     _f("WPNAV_SPEED_UP", 250.0, 10.0, 1000.0, "Climb rate at thrust 1 (climb-rate mode)", "cm/s"),
     _f("WPNAV_SPEED_DN", 150.0, 10.0, 500.0, "Descent rate at thrust 0 (climb-rate mode)", "cm/s"),
+    _f("MOT_THST_HOVER", 0.63, 0.125, 0.6875,
+       "Hover throttle (what a GCS or fly reads as the hover feed-forward; the vehicle's own "
+       "controller uses MPC_THR_HOVER)"),
     _f("SIM_PREARM_S", 2.0, 0.0, 60.0,
        "Simulated EKF settling: pre-arm checks fail for this long after boot", "s"),
 )  # fmt: skip

@@ -248,6 +248,14 @@ PX4_DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _f("MIS_TAKEOFF_ALT", 2.5, 0.0, 80.0, "Take-off altitude above home", "m"),
     _f("LNDMC_Z_VEL_MAX", 0.5, 0.1, 10.0, "Land detector: max vertical speed on the ground", "m/s"),
     # --- simulation (wired by the vehicle; changes take effect through on_change hooks) ----
+    _f(
+        "SIM_THR_DEADBAND",
+        0.40,
+        0.40,
+        0.40,
+        "The airframe's thrust dead band: commands at or below it idle the props (a fact of the "
+        "JSBSim model, fcs/smp/deadband-norm; read-only). fly reads it with MPC_THR_HOVER",
+    ),
     _f("SIM_BARO_RND", 0.2, 0.0, 10.0, "Barometer noise std", "m"),
     _f("SIM_BARO_DRIFT", 0.0, -1.0, 1.0, "Barometer drift rate", "m/s"),
     _f("SIM_GPS_NOISE", 0.3, 0.0, 20.0, "GPS horizontal position noise std", "m"),
