@@ -238,6 +238,11 @@ def vehicle_command(args: argparse.Namespace) -> int:
         f"free-run waits {result.free_run_waits}",
         file=sys.stderr,
     )
+    # every MAVLink counter that is not zero (input dropped or refused, junk senders, errors)
+    counters = " ".join(
+        f"{k}={v}" for k, v in sorted(result.stats.items()) if isinstance(v, int) and v
+    )
+    print(f"sitl vehicle: mavlink counters: {counters}", file=sys.stderr)
     return EXIT_OK
 
 

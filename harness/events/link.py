@@ -140,6 +140,9 @@ class FaultyLink(Link):
     def close(self) -> None:
         self.inner.close()
 
+    def counters(self) -> dict[str, int]:
+        return self.inner.counters()
+
     @property
     def description(self) -> str:
         return self.inner.description

@@ -8,6 +8,16 @@ blocks), ``send(data)`` (best effort, never blocks, never raises for a missing p
   whatever arrives at that socket and also answers every distinct sender it has heard from (that
   is how MAVSDK / MAVProxy reply to PX4 SITL).
 - ``UdpInLink`` (``udpin://host:port``): binds host:port, answers every sender it has heard from.
+
+  Peers of both UDP links (the table the answers go to): a sender whose datagram began with a
+  valid MAVLink frame (dialect message, good CRC; :func:`~harness.mavlink.wire.starts_with_frame`)
+  is a *client*; up to ``MAX_PEERS`` clients are kept, and one is replaced by a new client only
+  after ``STALE_PEER_S`` wall seconds of silence. Other senders (junk) go to a separate table of
+  ``MAX_JUNK_PEERS``, oldest out first, so a flood of junk from many source ports can never push
+  a client out. Counters: ``junk_datagrams`` (from senders that are not clients),
+  ``junk_peers_evicted`` (junk table full), ``peers_refused`` (a new client while every client
+  slot is held by an active one), ``peers_replaced`` (a silent client's slot reused);
+  :meth:`Link.counters` returns them.
 - ``TcpInLink`` (``tcpin://host:port``): a server; every accepted client gets everything.
 - ``TcpOutLink`` (``tcpout://host:port``): a client that (re)connects in the background.
 - ``SerialLink`` (``serial:///dev/ttyX:baud``): raw termios, no pyserial needed.
@@ -22,7 +32,11 @@ import select
 import socket
 import time
 
-_MAX_PEERS = 8
+from harness.mavlink.wire import starts_with_frame
+
+MAX_PEERS = 8  # clients (senders of valid MAVLink) answered at once
+MAX_JUNK_PEERS = 8  # other senders answered at once, oldest out first
+STALE_PEER_S = 5.0  # wall seconds of silence after which a client's slot may go to a new one
 _RECV_SIZE = 65535
 
 
@@ -45,6 +59,10 @@ class Link:
     def close(self) -> None:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def counters(self) -> dict[str, int]:
+        """The link's own event counters (e.g. junk senders of a UDP link); none by default."""
+        return {}
+
     @property
     def description(self) -> str:
         return self.url
@@ -62,7 +80,17 @@ class _UdpLink(Link):
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.setblocking(False)
+        #: every address we answer: pinned, clients, then junk senders (rebuilt on changes)
         self.peers: list[tuple[str, int]] = []
+        self._pinned: tuple[tuple[str, int], ...] = ()  # the udpout target: always answered
+        self._clients: dict[tuple[str, int], float] = {}  # -> wall time last heard
+        self._junk: dict[tuple[str, int], None] = {}  # insertion order = age
+        self._counters = {
+            "junk_datagrams": 0,
+            "junk_peers_evicted": 0,
+            "peers_refused": 0,
+            "peers_replaced": 0,
+        }
         self.send_errors = 0
         self._recvfrom = self.sock.recvfrom
         self._sendto = self.sock.sendto
@@ -82,6 +110,8 @@ class _UdpLink(Link):
         out = []
         recvfrom = self._recvfrom
         pending = self._pending
+        clients = self._clients
+        now = 0.0
         while True:
             if pending is not None and not pending(0):
                 return out
@@ -91,14 +121,50 @@ class _UdpLink(Link):
                 return out
             except OSError:  # ICMP port unreachable and friends
                 return out
-            if addr not in self.peers:
-                self._add_peer(addr)
+            if not now:
+                now = time.monotonic()
+            if addr in clients:
+                clients[addr] = now
+            elif addr not in self._pinned:
+                self._heard_from_stranger(addr, data, now)
             out.append(data)
 
-    def _add_peer(self, addr: tuple[str, int]) -> None:
-        if len(self.peers) >= _MAX_PEERS:
-            self.peers.pop(0 if not isinstance(self, UdpOutLink) else 1)
-        self.peers.append(addr)
+    def _heard_from_stranger(self, addr: tuple[str, int], data: bytes, now: float) -> None:
+        """A datagram from an address that is not a client (yet): admit it as a client if it
+        is MAVLink and a slot is free (or silent for STALE_PEER_S), else keep it as junk."""
+        clients, junk, counters = self._clients, self._junk, self._counters
+        if starts_with_frame(data):
+            if len(clients) >= MAX_PEERS:
+                oldest = min(clients, key=clients.__getitem__)
+                if now - clients[oldest] < STALE_PEER_S:
+                    counters["peers_refused"] += 1
+                    self._add_junk(addr)  # still answered, as any other sender
+                    return
+                del clients[oldest]
+                counters["peers_replaced"] += 1
+            clients[addr] = now
+            junk.pop(addr, None)
+            self._rebuild_peers()
+            return
+        counters["junk_datagrams"] += 1
+        if addr not in junk:
+            self._add_junk(addr)
+
+    def _add_junk(self, addr: tuple[str, int]) -> None:
+        junk = self._junk
+        if addr in junk:
+            return
+        if len(junk) >= MAX_JUNK_PEERS:
+            del junk[next(iter(junk))]
+            self._counters["junk_peers_evicted"] += 1
+        junk[addr] = None
+        self._rebuild_peers()
+
+    def _rebuild_peers(self) -> None:
+        self.peers = [*self._pinned, *self._clients, *self._junk]
+
+    def counters(self) -> dict[str, int]:
+        return dict(self._counters)
 
     def send(self, data: bytes) -> None:
         sendto = self._sendto
@@ -133,7 +199,8 @@ class UdpOutLink(_UdpLink):
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
         self.sock.bind(("0.0.0.0", bind_port))
         self.target = (socket.gethostbyname(host), port)
-        self.peers.append(self.target)
+        self._pinned = (self.target,)
+        self._rebuild_peers()
 
 
 class TcpInLink(Link):

@@ -618,7 +618,17 @@ class VehicleServer:
         """Accepted setpoints (SET_ATTITUDE_TARGET + MANUAL_CONTROL) since start."""
         return self.stats["setpoints"]
 
+    def collect_link_counters(self) -> None:
+        """Add the links' own counters (UDP junk senders ...) to :attr:`stats` as
+        ``link_<name>``, summed over the links (done by :meth:`close`)."""
+        totals: dict[str, int] = {}
+        for link in self.links:
+            for name, value in link.counters().items():  # Link.counters: {} by default
+                totals[f"link_{name}"] = totals.get(f"link_{name}", 0) + value
+        self.stats.update(totals)
+
     def close(self) -> None:
+        self.collect_link_counters()
         for link in self.links:
             with contextlib.suppress(OSError):
                 link.close()
