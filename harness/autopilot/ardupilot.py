@@ -169,6 +169,7 @@ class ArduCopterConventions(AutopilotConventions):
     streams_by_default = False
     initial_mode = FlightMode.STABILIZED
     data_streams = DATA_STREAMS
+    quaternion_tolerance = 1e-3  # Quaternion::is_unit_length; else GUIDED drops the target
 
     def __init__(self) -> None:
         self._next_prearm_report_s = 0.0
@@ -207,6 +208,16 @@ class ArduCopterConventions(AutopilotConventions):
         self, base_mode: int, custom: int
     ) -> tuple[FlightMode | None, int | None, str]:
         return self._mode(float(base_mode), float(custom))
+
+    def command_input_problem(self, command_id: int, params: list[float]) -> str | None:
+        """ArduPilot's SITL traps floating-point exceptions: a NaN or Inf that it compares or
+        converts (an arm's param 2, a location's lat/lon) aborts the whole process. Its own
+        clients send 0 in unused params; so we refuse any non-finite one."""
+        for i, v in enumerate(params):
+            if not math.isfinite(v):
+                # one STATUSTEXT (50 characters): the docstring says the rest
+                return f"Cmd {command_id} param{i + 1}={v}: not finite, ArduPilot aborts"
+        return None
 
     # -- parameters and streams -------------------------------------------------------------
     def extra_params(self) -> list[ParamSpec]:

@@ -443,7 +443,8 @@ class Commander:
                 self.stats.setpoints_rejected += 1
                 return False
             n = math.sqrt(w * w + x * x + y * y + z * z)
-            if n < 0.5 or n > 2.0:
+            tol = self.conventions.quaternion_tolerance
+            if n < 0.5 or n > 2.0 or (tol is not None and abs(n - 1.0) > tol):
                 self.stats.setpoints_rejected += 1
                 return False
             w, x, y, z = w / n, x / n, y / n, z / n

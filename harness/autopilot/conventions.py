@@ -94,6 +94,17 @@ class AutopilotConventions:
         """SET_MODE message -> same as :meth:`mode_from_do_set_mode`."""
         raise NotImplementedError
 
+    #: SET_ATTITUDE_TARGET quaternions further than this from unit length are refused
+    #: (ArduCopter: 1e-3); None: any in [0.5, 2] is normalised (PX4's attitude controller
+    #: normalises what it is given)
+    quaternion_tolerance: float | None = None
+
+    # -- input the real autopilot refuses or aborts on ----------------------------------------
+    def command_input_problem(self, command_id: int, params: list[float]) -> str | None:
+        """Why the real autopilot would not take this COMMAND_LONG/INT's params (refused with
+        MAV_RESULT_DENIED and this text), or None. PX4 reads NaN as "unset" and survives it."""
+        return None
+
     # -- parameters and streams -------------------------------------------------------------
     def extra_params(self) -> list[ParamSpec]:
         return []

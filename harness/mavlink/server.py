@@ -65,6 +65,7 @@ log = logging.getLogger(__name__)
 
 MAX_DATAGRAM = 1400
 PARAMS_PER_BURST = 100
+SEV_ERROR = 3
 SEV_WARNING = 4
 SEV_NOTICE = 5
 SEV_INFO = 6
@@ -365,7 +366,13 @@ class VehicleServer:
             p = [m.param1, m.param2, m.param3, m.param4, x, y, m.z]
         else:
             p = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
-        result = self._execute_command(cmd, p)
+        problem = self.conventions.command_input_problem(cmd, p)
+        if problem is not None:  # what the real autopilot refuses or dies on: never accepted
+            self.stats["commands_refused_input"] = self.stats.get("commands_refused_input", 0) + 1
+            self._text(SEV_ERROR, problem)
+            result = MAV_RESULT_DENIED
+        else:
+            result = self._execute_command(cmd, p)
         self._replies.append(self.telemetry.command_ack(cmd, result, src_sys, src_comp))
 
     def _execute_command(self, cmd: int, p: list[float]) -> int:
