@@ -66,8 +66,9 @@ def common_parser() -> argparse.ArgumentParser:
         "--signing-key",
         metavar="FILE",
         default=None,
-        help="sign outgoing traffic (MAVLink 2 signing) with the key in FILE: 32 raw "
-        "bytes or 64 hex characters",
+        help="sign outgoing traffic (MAVLink 2 signing) with the key in FILE and ignore "
+        "incoming messages not signed with it (RADIO_STATUS excepted): 32 raw bytes or 64 "
+        "hex characters",
     )
     g.add_argument(
         "--rate-hz",
@@ -124,9 +125,10 @@ def common_parser() -> argparse.ArgumentParser:
     g.add_argument(
         "--preflight-timeout",
         type=pos,
-        default=20.0,
+        default=SessionConfig.preflight_timeout_s,
         metavar="S",
-        help="vehicle seconds to become armable (on ground, pre-arm checks pass) (default 20)",
+        help="vehicle seconds to become armable (on ground, pre-arm checks pass; an ArduCopter's "
+        "EKF needs ~40 s after boot) (default %(default)g)",
     )
     g.add_argument(
         "--land-timeout",

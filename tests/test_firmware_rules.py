@@ -2,7 +2,7 @@
 
 Real firmware is the reference: each rule runs on ``sitl vehicle`` always and, marked
 ``firmware``, on the real binary where ``SMP_SITL_ARDUCOPTER`` / ``SMP_SITL_PX4_DIR`` point at one
-(tests/firmware_targets.py; skipped with that reason elsewhere). The firmware's answer may be
+(harness/runner/firmware.py; skipped with that reason elsewhere). The firmware's answer may be
 harsher than ours (ArduCopter SITL aborts the whole process on a NaN it computes on), never
 more lenient.
 """
@@ -21,9 +21,8 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil
-
 from firmware_targets import connect_tcp, start_arducopter, start_px4_sih
+from pymavlink import mavutil
 from test_ardupilot_vehicle import free_tcp_port
 
 REPO = Path(__file__).resolve().parents[1]

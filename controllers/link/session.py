@@ -90,9 +90,11 @@ class SessionConfig:
     control_rate_hz: float = 36.0  # requested rate of the control-rate streams [Hz]
     duration_s: float | None = None  # time under policy control before landing [s], None = no end
     heartbeat_timeout_wall_s: float = 30.0  # waiting for the first autopilot HEARTBEAT [s wall]
-    first_sample_timeout_wall_s: float = 10.0  # HEARTBEAT seen, waiting for LOCAL_POSITION_NED
+    # HEARTBEAT seen, waiting for LOCAL_POSITION_NED: an ArduCopter sends none until its EKF has
+    # an origin (GPS, ~40 s after a SITL boot)
+    first_sample_timeout_wall_s: float = 60.0
     link_timeout_s: float = 3.0  # no HEARTBEAT for this long (wall or vehicle) = link lost [s]
-    preflight_timeout_s: float = 20.0  # to become armable (on ground, healthy) [s]
+    preflight_timeout_s: float = 60.0  # to become armable (on ground, healthy; EKF ready) [s]
     setpoints_before_offboard: int = 5  # setpoints streamed before the mode request [-]
     land_timeout_s: float = 60.0  # LAND to disarmed [s]
     source_system: int = DEFAULT_SOURCE_SYSTEM
@@ -267,9 +269,13 @@ class Session:
         if self.log is not None:
             self.log.flush()
         verdict = "ok" if self.exit_code == EXIT_OK else "FAILED"
+        ignored = ""  # with a key the link refuses (and counts) these: see open_connection
+        if cfg.signing_key is not None:
+            n = self.conn.mav.signing.reject_count
+            ignored = f", {n} unsigned or badly signed packets ignored"
         self.say(
             f"done ({verdict}): {self.reason or 'finished'}; {self.steps} steps, "
-            f"{self.cmds.retries if self.cmds else 0} command retries"
+            f"{self.cmds.retries if self.cmds else 0} command retries{ignored}"
             + (f", log {cfg.log_path}" if cfg.log_path else "")
         )
         return self.exit_code
