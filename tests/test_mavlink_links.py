@@ -16,7 +16,7 @@ from harness.mavlink.links import TcpInLink, TcpOutLink, UdpInLink, UdpOutLink
 from harness.mavlink.server import VehicleServer
 from harness.mavlink.signing import SigningKeyError, load_signing_key, parse_signing_key
 from harness.mavlink.urls import DEFAULT_LINK_URLS, LinkUrlError, open_link, parse_url
-from harness.mavlink.wire import Framer, message_type, signing_timestamp_now
+from harness.mavlink.wire import Framer, Signing, message_type, signing_timestamp_now
 
 NAN = math.nan
 
@@ -121,7 +121,8 @@ def test_signing_key_file(tmp_path):
 
 @pytest.mark.parametrize("key", [None, bytes(range(32))])
 def test_framer_bytes_equal_pymavlink(key):
-    fr = Framer(1, 1, key, link_id=0, initial_timestamp=5000)
+    # a frozen clock: timestamps 5000, 5001, ... as pymavlink's +1 per packet from 5000
+    fr = Framer(1, 1, Signing(key, clock=lambda: 5000) if key else None)
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     if key:
         mav.signing.secret_key = key
@@ -168,8 +169,8 @@ def test_signed_vehicle_accepts_signed_refuses_unsigned_and_wrong_key():
             m.signing.allow_unsigned_callback = lambda mav, msg_id: False
         return m
 
-    # (pymavlink records a stream's timestamp before checking its signature, so the forged
-    # stream uses another link id than the good one)
+    # (forged and good streams on different link ids; a forged packet on the good one's is
+    # tests/test_signing_security.py's lockout case)
     good, unsigned, wrong = make(key, True, 3), make(None, False), make(os.urandom(32), True)
 
     def arm_cmd(m, cmd):

@@ -1,4 +1,5 @@
-"""A whole-datagram MAVLink 2 decoder: pymavlink's ``parse_buffer`` without its byte-wise loop.
+"""MAVLink 2 protocol code both ends of the link share: the whole-datagram decoder (pymavlink's
+``parse_buffer`` without its byte-wise loop) and the message-signing state (:class:`Signing`).
 
 Protocol-only code that depends on pymavlink and nothing else of ours, so both ends of the link
 use it: the ``fly`` link layer (:mod:`controllers.link.session`) and the simulated vehicle's
@@ -8,7 +9,10 @@ endpoint (:mod:`harness.mavlink.server`). It is the one place where ``harness`` 
 
 from __future__ import annotations
 
+import hashlib
+import struct
 import sys
+import time
 from operator import itemgetter
 
 from pymavlink.generator.mavcrc import x25crc
@@ -31,6 +35,121 @@ except Exception:  # pragma: no cover - without fastcrc
 
 _MAGIC_V2 = 0xFD
 _HEADER_V2 = 10
+
+# ------------------------------------------------------------------ signing
+#: Message ids accepted unsigned (or badly signed) when signing is on: RADIO_STATUS, which radios
+#: inject without a key (the spec's example; PX4 and ArduPilot allow it too).
+UNSIGNED_ALLOWED = frozenset({109})
+
+_EPOCH_10US = 1420070400 * 100_000  # 2015-01-01 00:00 UTC, the signing epoch, in 10 us units
+_NEW_STREAM_WINDOW = 6_000_000  # 1 min: how far behind us a new stream may start (spec)
+_SIGN_BLOCK = struct.Struct("<BQ")  # link id, timestamp (its low 6 bytes go on the wire)
+_time_ns = time.time_ns
+
+
+def signing_timestamp_now() -> int:
+    """The wall clock as a signing timestamp: 10 us units since 2015-01-01 00:00 UTC (0 before)."""
+    t = _time_ns() // 10_000 - _EPOCH_10US
+    return t if t > 0 else 0
+
+
+class Signing:
+    """One endpoint's MAVLink 2 signing state, shared by everything that endpoint sends and
+    parses; it stands in for pymavlink's ``MAVLinkSigning`` (same attributes, see
+    :meth:`install`).
+
+    Why not pymavlink's own: it keeps one state per parser, so a vehicle with several links takes
+    a packet captured on one link again on another; its ``check_signature`` stores a stream's
+    timestamp before it verifies the signature, so a single forged packet stamped near 2^48
+    locks the key out of that stream; and its ``sign_packet`` adds 1 per packet to a timestamp
+    read from the wall clock once, which drifts from the wall clock in any long or accelerated
+    run. Here:
+
+    - outgoing timestamps are ``max(last + 1, now)`` (:meth:`next_timestamp`), monotonic and on
+      the wall clock (10 us since 2015) whatever the simulation speed;
+    - incoming packets are verified first, and only a verified packet moves any timestamp: its
+      stream's (``(link id, system, component)``, one table for every link of the endpoint, as
+      ArduPilot keeps one for all its channels) and our own (the spec's "max of received").
+
+    ``clock``: the current timestamp (tests freeze it); ``allow_unsigned_callback`` as in
+    pymavlink, ``f(mav, msg_id) -> bool`` for unsigned and failed packets.
+    """
+
+    def __init__(
+        self,
+        secret_key: bytes,
+        link_id: int = 0,
+        *,
+        sign_outgoing: bool = True,
+        allow_unsigned_callback=None,
+        clock=signing_timestamp_now,
+    ) -> None:
+        if len(secret_key) != 32:
+            raise ValueError("a MAVLink signing key is 32 bytes")
+        self.secret_key = bytes(secret_key)
+        self.link_id = link_id
+        self.sign_outgoing = sign_outgoing
+        self.allow_unsigned_callback = allow_unsigned_callback
+        self.stream_timestamps: dict[tuple[int, int, int], int] = {}
+        # pymavlink's decode() counts into these: packets with a signature block, verified ones,
+        # failed ones (bad key, replayed, stale), and the unsigned/failed the callback let
+        # through or rejected
+        self.sig_count = self.goodsig_count = self.badsig_count = 0
+        self.unsigned_count = self.reject_count = 0
+        self._clock = clock
+        self._next = 0  # the smallest timestamp the next outgoing packet may carry
+
+    @property
+    def timestamp(self) -> int:
+        """pymavlink's field (the next outgoing timestamp), read as ``max(next, now)``: its
+        ``sign_packet`` reads it and then adds 1, which gives :meth:`next_timestamp`'s rule."""
+        t = self._clock()
+        return t if t > self._next else self._next
+
+    @timestamp.setter
+    def timestamp(self, value: int) -> None:
+        self._next = int(value)
+
+    def next_timestamp(self) -> int:
+        """The timestamp for the next signed packet: ``max(last + 1, now)``."""
+        t = self._clock()
+        if t < self._next:
+            t = self._next
+        self._next = t + 1
+        return t
+
+    def sign(self, frame: bytes) -> bytes:
+        """``frame`` (header with the signed flag set, payload, CRC) plus its signature block:
+        link id, 48-bit timestamp, first 6 bytes of SHA-256(key + everything before them)."""
+        frame += _SIGN_BLOCK.pack(self.link_id, self.next_timestamp())[:7]
+        return frame + hashlib.sha256(self.secret_key + frame).digest()[:6]
+
+    def check_signature(self, msgbuf, src_system: int, src_component: int) -> bool:
+        """pymavlink's ``MAVLink.check_signature`` (which ``decode`` calls for every signed
+        frame), in the safe order: the signature first; then the stream's timestamp must grow
+        (a new stream may start at most a minute behind us); only then is anything stored."""
+        if hashlib.sha256(self.secret_key + msgbuf[:-6]).digest()[:6] != msgbuf[-6:]:
+            return False
+        ts = int.from_bytes(msgbuf[-12:-6], "little")
+        stream = (msgbuf[-13], src_system, src_component)
+        last = self.stream_timestamps.get(stream)
+        if last is None:  # a new stream
+            if ts + _NEW_STREAM_WINDOW < self.timestamp:
+                return False  # more than a minute old: a stale capture
+        elif ts <= last:
+            return False  # replayed, or older than the stream's last packet
+        self.stream_timestamps[stream] = ts
+        if ts > self._next:
+            self._next = ts
+        return True
+
+    def install(self, mav):
+        """Make pymavlink's parser/packer ``mav`` use this state (for packing, and for every
+        signed frame its ``decode`` checks, from ``parse_buffer`` or a :class:`DatagramParser`);
+        several parsers may share one. Returns ``mav``."""
+        mav.signing = self
+        mav.check_signature = self.check_signature
+        return mav
 
 
 def _one(index: int):
@@ -115,7 +234,9 @@ class DatagramParser:
     ``MAVLink_<name>_message`` object pymavlink's ``decode`` builds (same fields, header,
     ``_msgbuf``, ``_crc``). Anything else — MAVLink 1, signed frames, unknown ids, bad CRCs,
     garbage, truncated frames, or a signing-enabled parser — goes to pymavlink's own
-    ``parse_buffer`` from that byte on, so bad data is reported exactly as before.
+    ``parse_buffer`` from that byte on, so bad data is reported exactly as before. With a key,
+    every datagram goes there: what is accepted is then decided in one place, ``decode`` with
+    the :class:`Signing` installed, as on stream links.
 
     UDP only: a MAVLink frame never spans datagrams. (Stream links keep ``parse_buffer``.)
 

@@ -17,7 +17,9 @@ them at once outside the tick loop).
 Signing (``signing_key``, 32 bytes): everything we send is signed; like PX4 and ArduPilot, every
 unsigned or badly signed incoming message is refused (counted) except RADIO_STATUS. Telemetry still
 goes out to the configured peers, signed, so a GCS without the key sees the vehicle but cannot
-command it (or read parameters).
+command it (or read parameters). One :class:`~controllers.link.datagram.Signing` serves the framer
+and every link's parser: one replay state for the vehicle, so a signed packet is accepted once,
+whichever link it arrives on (replayed or late copies count as bad signatures).
 
 Parameters: PX4 bytewise encoding for INT32 values (and AUTOPILOT_VERSION advertises
 PARAM_ENCODE_BYTEWISE). PARAM_SET of an INT32 parameter with param_type REAL32 is read as a plain
@@ -39,7 +41,7 @@ from collections.abc import Iterable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from controllers.link.datagram import DatagramParser
+from controllers.link.datagram import UNSIGNED_ALLOWED, DatagramParser, Signing
 from harness.autopilot.commander import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -58,7 +60,7 @@ from harness.mavlink import telemetry as tm
 from harness.mavlink.links import Link
 from harness.mavlink.telemetry import StreamScheduler, TelemetryEncoder
 from harness.mavlink.urls import DEFAULT_LINK_URLS, open_link
-from harness.mavlink.wire import Framer, signing_timestamp_now
+from harness.mavlink.wire import Framer
 from harness.sensors.readings import SensorReadings
 
 log = logging.getLogger(__name__)
@@ -82,7 +84,6 @@ _MANUAL_CONTROL = 69
 _COMMAND_INT = 75
 _COMMAND_LONG = 76
 _SET_ATTITUDE_TARGET = 82
-_RADIO_STATUS = 109
 _FILE_TRANSFER_PROTOCOL = 110
 _TIMESYNC = 111
 
@@ -90,9 +91,6 @@ _CMD_GET_MESSAGE_INTERVAL = 510
 _CMD_SET_MESSAGE_INTERVAL = 511
 _CMD_REQUEST_MESSAGE = 512
 _CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
-
-#: Accepted without a valid signature when signing is on (PX4/ArduPilot practice).
-UNSIGNED_ALLOWED = frozenset({_RADIO_STATUS})
 
 _FTP_OPEN_OPCODES = frozenset({3, 4, 6, 11})  # ListDirectory, OpenFileRO, CreateFile, OpenFileWO
 _FTP_ERR_UNKNOWN_COMMAND = 7
@@ -183,8 +181,12 @@ class VehicleServer:
         except Exception:
             self.close()
             raise
+        #: the vehicle's one signing state (framer and all parsers), None without a key
+        self.signing = None
+        if signing_key is not None:
+            self.signing = Signing(signing_key, allow_unsigned_callback=_allow_all)
         self._parsers = [DatagramParser(self._make_parser()) for _ in self.links]
-        self.framer = Framer(system_id, component_id, signing_key)
+        self.framer = Framer(system_id, component_id, self.signing)
         #: PX4 or ArduPilot dialect (harness.autopilot.conventions), from the commander
         self.conventions = self.commander.conventions
         self.scheduler = StreamScheduler(self.conventions.default_intervals(tm.DEFAULT_INTERVALS_S))
@@ -225,11 +227,8 @@ class VehicleServer:
     def _make_parser(self) -> mavlink.MAVLink:
         p = mavlink.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
         p.robust_parsing = True
-        if self.signing_key is not None:
-            p.signing.secret_key = self.signing_key
-            p.signing.sign_outgoing = False
-            p.signing.allow_unsigned_callback = _allow_all
-            p.signing.timestamp = signing_timestamp_now()
+        if self.signing is not None:
+            self.signing.install(p)  # shared: a replacement parser keeps the replay state
         return p
 
     # ------------------------------------------------------------------ input

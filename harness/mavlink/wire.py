@@ -3,32 +3,26 @@
 pymavlink's ``MAVLink_message.pack`` builds a header object, a bytearray and a Python CRC object
 per message. For the telemetry hot path we build the frame directly: the payload comes from the
 message class's own ``struct.Struct`` (wire order, arrays flattened), the CRC from pymavlink's
-``x25crc`` (which uses ``fastcrc`` when installed), and signing follows pymavlink's
-``sign_packet`` byte for byte (link id, 48-bit timestamp in 10 us units since 2015-01-01,
-first 6 bytes of SHA-256(key + frame)). Tests check the bytes against pymavlink's own packer.
+``x25crc`` (which uses ``fastcrc`` when installed), and signing is the endpoint's
+:class:`~controllers.link.datagram.Signing` (pymavlink's ``sign_packet`` layout: link id, 48-bit
+timestamp in 10 us units since 2015-01-01, first 6 bytes of SHA-256(key + frame); the timestamp
+``max(last + 1, now)``). Tests check the bytes against pymavlink's own packer.
 """
 
 from __future__ import annotations
 
-import hashlib
 import struct
-import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-# One CRC and one datagram decoder for both ends of the link: protocol-only code in
-# controllers.link.datagram (the only harness -> controllers import, see docs/architecture.md).
+# One CRC, one datagram decoder and one signing state for both ends of the link: protocol-only
+# code in controllers.link.datagram (the only harness -> controllers import, see
+# docs/architecture.md).
+from controllers.link.datagram import Signing, signing_timestamp_now  # noqa: F401 - re-export
 from controllers.link.datagram import crc16 as _crc
 
-_SIGN_EPOCH_S = 1420070400  # 2015-01-01, MAVLink signing timestamp epoch
 _HDR = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid lo16, hi8
 _CRC = struct.Struct("<H")
-_SIGN = struct.Struct("<BQ")
-
-
-def signing_timestamp_now() -> int:
-    """MAVLink signing timestamp for the current wall time (10 us units since 2015)."""
-    return int((max(time.time(), _SIGN_EPOCH_S) - _SIGN_EPOCH_S) * 100_000)
 
 
 class MessageType:
@@ -55,33 +49,27 @@ def message_type(msg_id: int) -> MessageType:
 
 
 class Framer:
-    """Frames payloads as MAVLink 2 packets from one (system, component), optionally signed."""
+    """Frames payloads as MAVLink 2 packets from one (system, component); signed with
+    ``signing`` (the endpoint's one :class:`Signing`, shared with its parsers) if given."""
 
     def __init__(
-        self,
-        system_id: int = 1,
-        component_id: int = 1,
-        signing_key: bytes | None = None,
-        link_id: int = 0,
-        initial_timestamp: int | None = None,
+        self, system_id: int = 1, component_id: int = 1, signing: Signing | None = None
     ) -> None:
         self.system_id = system_id
         self.component_id = component_id
         self.seq = 0
-        self.signing_key = signing_key
-        self.link_id = link_id
-        self.timestamp = signing_timestamp_now() if initial_timestamp is None else initial_timestamp
+        self.signing = signing
 
     def pack(self, mtype: MessageType, *values) -> bytes:
         """Frame one message; ``values`` in wire order with arrays flattened."""
         payload = mtype.struct.pack(*values).rstrip(b"\x00") or b"\x00"  # MAVLink 2 truncation
         n = len(payload)
-        signed = self.signing_key is not None
+        signing = self.signing
         msg_id = mtype.msg_id
         hdr = _HDR.pack(
             0xFD,
             n,
-            1 if signed else 0,
+            0 if signing is None else 1,
             0,
             self.seq,
             self.system_id,
@@ -92,11 +80,7 @@ class Framer:
         self.seq = (self.seq + 1) & 0xFF
         body = hdr + payload
         frame = body + _CRC.pack(_crc(body[1:] + mtype.tail))
-        if signed:
-            frame += _SIGN.pack(self.link_id, self.timestamp)[:7]
-            frame += hashlib.sha256(self.signing_key + frame).digest()[:6]
-            self.timestamp += 1
-        return frame
+        return frame if signing is None else signing.sign(frame)
 
 
 #: CRC_EXTRA of every message the vehicle's dialect knows, as the byte the CRC runs over
