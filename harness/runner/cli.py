@@ -1,7 +1,8 @@
 """``sitl run SCENARIO``: run a scenario with the vehicle and the controller, record, judge.
 
 Exit status: 0 every criterion passed, 1 a criterion failed or a process failed, 2 a usage or
-scenario error (one line on stderr, no traceback).
+scenario error (one line on stderr, no traceback; also an ``--out`` that holds files, without
+``--force``).
 
 ``harness.cli`` wires it with :func:`add_run_parser` / :func:`run_command`; it also runs on its own
 as ``python -m harness.runner.cli SCENARIO``.
@@ -12,11 +13,11 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 from harness.runner.launcher import LaunchError, ProgressHook, RunPaths, launch
+from harness.runner.outdir import OutDirInUseError, check_free, claim_new_dir
 from harness.runner.plots import write_plots
 from harness.runner.recording import (
     Evaluation,
@@ -58,7 +59,14 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         "--out",
         type=Path,
         metavar="DIR",
-        help="output directory (default: runs/<scenario-name>-<UTC timestamp>/)",
+        help="output directory (default: runs/<scenario-name>-<local timestamp>/, a new one); "
+        "refused if it holds files, unless --force",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write into an --out that holds files (an earlier run's files this run writes are "
+        "replaced, other files stay)",
     )
     p.add_argument("--seed", type=_seed, metavar="N", help="override the scenario's seed")
     p.add_argument("--no-plots", action="store_true", help="do not write plots/*.png")
@@ -85,20 +93,26 @@ def add_run_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
             "Run a scenario file: start the controller, then the vehicle, connected over MAVLink "
             "on a free local UDP port; record truth.csv, controller.csv, vehicle.tlog, "
             "plots/*.png and summary.json in DIR. Exit 0 if every criterion passes, 1 if one "
-            "fails or a process fails, 2 for a usage or scenario error. Format: docs/scenarios.md"
+            "fails or a process fails, 2 for a usage or scenario error or an --out that holds "
+            "files (without --force). Format: docs/scenarios.md"
         ),
     )
     return configure_parser(p)
 
 
 def default_out_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = root / f"{scenario.name}-{stamp}"
-    out, n = base, 1
-    while out.exists():
-        out = base.with_name(f"{base.name}-{n}")
-        n += 1
-    return out
+    """A new ``root/NAME-YYYYmmdd-HHMMSS[-N]``, created (claimed) here: see
+    :func:`harness.runner.outdir.claim_new_dir`."""
+    return claim_new_dir(root, scenario.name)
+
+
+def _run_files(paths: RunPaths) -> tuple[Path, ...]:
+    """The run's own files: removed before a ``--force`` run, so that none of the earlier run's
+    is taken for this run's (e.g. its summary.json, if this one ends without writing one)."""
+    return (
+        paths.summary_json, paths.truth_csv, paths.controller_csv, paths.tlog,
+        paths.step_latency_csv, paths.setpoints_json, paths.vehicle_log, paths.controller_log,
+    )  # fmt: skip
 
 
 def _err(message: str) -> None:
@@ -124,23 +138,25 @@ def run_command(
     seed = scenario.seed if getattr(args, "seed", None) is None else args.seed
     if seed != scenario.seed:
         scenario = override(scenario, seed=seed)
-    out = args.out if getattr(args, "out", None) is not None else default_out_dir(scenario)
-    if out.exists() and not out.is_dir():
-        _err(f"--out {out}: exists and is not a directory")
-        return EXIT_USAGE
-    paths = RunPaths(out)
-    if out.is_dir() and paths.summary_json.exists():
-        # a fresh run must not mix with the artefacts of an older one
-        for stale in (
-            paths.summary_json, paths.truth_csv, paths.controller_csv, paths.tlog,
-            paths.step_latency_csv, paths.setpoints_json,
-        ):  # fmt: skip
-            stale.unlink(missing_ok=True)
+    out = getattr(args, "out", None)
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        if out is None:
+            out = default_out_dir(scenario)
+        elif out.exists() and not out.is_dir():
+            _err(f"--out {out}: exists and is not a directory; choose a directory")
+            return EXIT_USAGE
+        else:
+            check_free(out, getattr(args, "force", False))
+            out.mkdir(parents=True, exist_ok=True)
+    except OutDirInUseError as exc:
+        _err(str(exc))
+        return EXIT_USAGE
     except OSError as exc:
         _err(f"--out {out}: {exc.strerror or exc}")
         return EXIT_USAGE
+    paths = RunPaths(out)
+    for stale in _run_files(paths):  # only there with --force (or a sweep's own seed dir)
+        stale.unlink(missing_ok=True)
     started = now_utc()
     quiet = getattr(args, "no_progress", False)
     try:

@@ -7,7 +7,11 @@ cluster (``pip install 'smp-sitl[cluster]'``; every worker needs smp-sitl instal
 scenario file at the same path, and ``--out`` on a shared file system). Writes
 ``OUT/sweep.json`` (per run and aggregate) and the paper-style figures ``OUT/fig*.png``.
 
-Exit status: 0 the sweep ran (whatever the success rate; read sweep.json), 2 usage error.
+An ``--out`` that holds files is refused unless ``--force`` (each seed's files are replaced) or
+``--rescan``.
+
+Exit status: 0 the sweep ran (whatever the success rate; read sweep.json), 2 usage error (also
+an ``--out`` that holds files, without ``--force``).
 """
 
 from __future__ import annotations
@@ -20,11 +24,11 @@ import queue
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from datetime import datetime
 from pathlib import Path
 from typing import Any, Literal
 
 from harness.runner.launcher import VehicleOptions
+from harness.runner.outdir import OutDirInUseError, check_free, claim_new_dir
 from harness.study.aggregate import RunResult, aggregate, format_report
 from harness.study.runner import read_truth, run_seed, setpoint_alt_m
 
@@ -67,7 +71,18 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         metavar="ADDR",
         help="Dask distributed scheduler, e.g. tcp://host:8786 (needs the 'cluster' extra)",
     )
-    p.add_argument("--out", type=Path, metavar="DIR", help="default runs/sweep-<name>-<timestamp>/")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="default runs/sweep-<name>-<timestamp>/ (a new one); refused if it holds files, "
+        "unless --force or --rescan",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run into an --out that holds files (each seed-NNNN run's files are replaced)",
+    )
     p.add_argument("--seed0", type=_nonneg_int, default=0, metavar="N", help="first seed (0)")
     p.add_argument("--timeout", type=float, default=None, metavar="WALL_S", help="per run")
     p.add_argument("--no-figures", action="store_true", help="skip the fig*.png")
@@ -195,6 +210,7 @@ def run_sweep(
     pin_cpus: bool = True,
     tlog: bool = False,
     fork: bool = True,
+    force: bool = False,
 ) -> tuple[list[dict], float]:
     """Run every seed; returns (per-run results sorted by seed, wall time). ``setpoint_m``
     (:func:`setpoint_alt_m`) is read from the scenario if not given. ``lockstep_spin_wall_s``:
@@ -203,7 +219,9 @@ def run_sweep(
     :func:`pin_cpus_for` says so. ``tlog``: each run also records its ``vehicle.tlog`` (off:
     ~9 MB and ~2 % of a hover_bootstrap run's CPU each; ``sitl run --seed N`` repeats any run
     bit for bit, with its tlog). ``fork``: each worker forks its runs' processes from its own
-    fork server (:mod:`harness.runner.forkserver`) instead of exec'ing them."""
+    fork server (:mod:`harness.runner.forkserver`) instead of exec'ing them. ``force``: run
+    into an ``out`` that holds files (else :class:`~harness.runner.outdir.OutDirInUseError`)."""
+    check_free(Path(out), force, what="sweep")
     t0 = time.perf_counter()
     if setpoint_m is None:
         from harness.scenario.schema import load_scenario
@@ -269,13 +287,24 @@ def sweep_command(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"sitl sweep: error: {exc.one_line()}", file=sys.stderr)
         return EXIT_USAGE
+    rescan_only = getattr(args, "rescan", False)
     out = args.out
-    if out is None:
-        out = Path("runs") / f"sweep-{sc.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        if out is None:
+            out = claim_new_dir(Path("runs"), f"sweep-{sc.name}")
+        elif not rescan_only:
+            check_free(out, getattr(args, "force", False), what="sweep",
+                       hint=", or --rescan to re-judge the runs in it")  # fmt: skip
+        out.mkdir(parents=True, exist_ok=True)
+    except OutDirInUseError as exc:
+        print(f"sitl sweep: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        print(f"sitl sweep: error: --out {out}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
     seeds = list(range(args.seed0, args.seed0 + args.runs))
     setpoint = setpoint_alt_m(sc)
-    if getattr(args, "rescan", False):
+    if rescan_only:
         results, wall = rescan(out, setpoint)
         seeds = [r["seed"] for r in results]
     else:
@@ -284,6 +313,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             timeout_s=args.timeout, run_plots=args.run_plots, progress=not args.no_progress,
             setpoint_m=setpoint, pin_cpus=not getattr(args, "no_pin_cpus", False),
             tlog=getattr(args, "tlog", False), fork=not getattr(args, "exec_runs", False),
+            force=True,  # checked above; out is ours (maybe just created)
         )  # fmt: skip
     figures: list[str] = []
     if not args.no_figures:

@@ -76,9 +76,11 @@ def run_seed(
 
     d = run_dir(Path(out), seed)
     d.mkdir(parents=True, exist_ok=True)
+    # force: the directory is this run's own (its run.log is already open in it); whether the
+    # sweep may write over an earlier one was decided for its --out (sitl sweep --force)
     args = argparse.Namespace(
         scenario=Path(scenario), out=d, seed=seed, no_plots=not plots, timeout=timeout_s,
-        no_progress=True,
+        no_progress=True, force=True,
     )  # fmt: skip
     evaluations: list[Evaluation] = []  # the run's own reading of truth.csv, reused below
     t0 = time.perf_counter()
