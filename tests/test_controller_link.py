@@ -400,12 +400,14 @@ def test_wrong_signing_key_is_rejected_by_the_vehicle():
     peer.start()
     out = io.StringIO()
     try:
-        code = Session(cfg, PidPolicy(), out=out).run()
+        code = run_session(cfg, PidPolicy(), out=out)
     finally:
         peer.stop()
     assert code == 1
     assert peer.conn.mav.signing.badsig_count > 0
     assert not peer.of_type("COMMAND_LONG") and not peer.armed
+    # and fly takes nothing the vehicle signs with the other key (issue 17.3)
+    assert "FAILED: no autopilot HEARTBEAT" in out.getvalue()
 
 
 def test_arming_gate_not_on_ground():

@@ -1,8 +1,10 @@
-"""MAVLink 2 signing under attack (issue 17, items 1, 2 and 4), on the real processes.
+"""MAVLink 2 signing under attack (issue 17, items 1-4), on the real processes.
 
-``sitl vehicle`` runs as a subprocess and talks over real UDP and TCP sockets. The
+``sitl vehicle`` and ``fly`` run as subprocesses and talk over real UDP and TCP sockets. The
 attacker is this test: pymavlink's own packer builds every packet (honest, forged and replayed
-alike). Nothing of the link is mocked.
+alike), and for ``fly`` a relay between the two processes records the traffic and injects
+packets into the vehicle's stream (on UDP from the vehicle's own address, on TCP between frames).
+Nothing of the link is mocked.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import timeit
 from pathlib import Path
@@ -21,7 +24,7 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from mavpeer import REPO
+from mavpeer import REPO, free_udp_port
 from pymavlink.dialects.v20 import common as mavlink
 
 PY = sys.executable
@@ -247,6 +250,211 @@ def test_wrong_key_with_a_huge_timestamp_does_not_lock_out_the_key(key_file, tmp
             udp.close()
 
 
+# ------------------------------------------------------------------ fly behind a relay
+class Attack:
+    """What the relay injects into the vehicle -> fly stream: after fly's 20th setpoint, three
+    rounds (40 setpoints apart) of an unsigned HEARTBEAT saying MAV_STATE_POWEROFF, the same
+    HEARTBEAT signed with a wrong key and timestamp 2^48 - 10 on the vehicle's own stream, and an
+    unsigned RADIO_STATUS (which the spec lets through). Packets fly must ignore: 2 a round."""
+
+    ROUNDS = 3
+    REFUSED_PER_ROUND = 2
+
+    def __init__(self) -> None:
+        self.setpoints = 0
+        self.rounds = 0
+        self.unsigned = endpoint(None, system=1, component=1)
+        self.forger = endpoint(WRONG_KEY, link_id=0, timestamp=NEAR_2_48, system=1, component=1)
+
+    def from_fly(self, frames: list[bytes]) -> None:
+        self.setpoints += sum(msg_id(f) == SET_ATTITUDE_TARGET for f in frames)
+
+    def inject(self) -> bytes:
+        if self.rounds >= self.ROUNDS or self.setpoints < 20 + 40 * self.rounds:
+            return b""
+        self.rounds += 1
+        hb = mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 129, 0x06000000,
+            mavlink.MAV_STATE_POWEROFF, 3,
+        )  # fmt: skip
+        radio = mavlink.MAVLink_radio_status_message(200, 190, 100, 20, 10, 0, 0)
+        return hb.pack(self.unsigned) + hb.pack(self.forger) + radio.pack(self.unsigned)
+
+
+class Relay(threading.Thread):
+    """Forwards between ``sitl vehicle`` and ``fly`` and records every frame with its wall
+    arrival time; :class:`Attack` adds its packets after a vehicle chunk. ``down_s``: the link
+    carries nothing for the first seconds (both ends still send; the relay records)."""
+
+    def __init__(self, attack: Attack | None = None, down_s: float = 0.0) -> None:
+        super().__init__(daemon=True)
+        self.attack = attack
+        self.up_at = time.monotonic() + down_s
+        self.record: list[tuple[float, str, bytes]] = []
+        self.stopping = threading.Event()
+        self.error: BaseException | None = None
+        self._split = {"vehicle": Frames(), "fly": Frames()}
+
+    def _pass(self, source: str, data: bytes) -> bytes:
+        """Record ``data`` (from ``source``); return what goes on to the other end."""
+        now = time.time()
+        frames = self._split[source].feed(data)
+        self.record += [(now, source, f) for f in frames]
+        if time.monotonic() < self.up_at:
+            return b""
+        if source == "fly":
+            if self.attack is not None:
+                self.attack.from_fly(frames)
+            return data
+        extra = self.attack.inject() if self.attack is not None else b""
+        return b"".join(frames) + extra  # whole frames only: injection between frames
+
+    def run(self) -> None:
+        try:
+            self.serve()
+        except BaseException as exc:  # surfaced by the test
+            self.error = exc
+
+    def stop(self) -> None:
+        self.stopping.set()
+        self.join(timeout=5)
+        assert self.error is None, self.error
+
+
+class UdpRelay(Relay):
+    """The vehicle's udpout link sends to :attr:`port`; fly listens on ``fly_port`` (udpin)."""
+
+    def __init__(self, fly_port: int, **kw) -> None:
+        super().__init__(**kw)
+        self.fly = ("127.0.0.1", fly_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+
+    def serve(self) -> None:
+        vehicle = None
+        while not self.stopping.is_set():
+            if not select.select([self.sock], [], [], 0.05)[0]:
+                continue
+            data, addr = self.sock.recvfrom(65535)
+            source = "fly" if addr == self.fly else "vehicle"
+            if source == "vehicle":
+                vehicle = addr
+            out = self._pass(source, data)
+            to = vehicle if source == "fly" else self.fly
+            if out and to is not None:
+                try:  # noqa: SIM105
+                    self.sock.sendto(out, to)
+                except OSError:  # fly not listening yet
+                    pass
+        self.sock.close()
+
+
+class TcpRelay(Relay):
+    """fly connects (tcpout) to :attr:`port`; the relay connects to the vehicle's tcpin port."""
+
+    def __init__(self, vehicle_port: int, **kw) -> None:
+        super().__init__(**kw)
+        self.vehicle_port = vehicle_port
+        self.server = socket.socket()
+        self.server.bind(("127.0.0.1", 0))
+        self.server.listen(1)
+        self.port = self.server.getsockname()[1]
+
+    def serve(self) -> None:
+        while not select.select([self.server], [], [], 0.05)[0]:
+            if self.stopping.is_set():
+                return
+        fly, _ = self.server.accept()
+        vehicle = Gcs(self.vehicle_port).sock
+        ends = {fly: ("fly", vehicle), vehicle: ("vehicle", fly)}
+        while not self.stopping.is_set():
+            for s in select.select(list(ends), [], [], 0.05)[0]:
+                data = s.recv(65535)
+                if not data:
+                    return
+                source, other = ends[s]
+                out = self._pass(source, data)
+                if out:
+                    other.sendall(out)
+        fly.close()
+        vehicle.close()
+        self.server.close()
+
+
+def fly_cmd(url: str, key_file: Path, duration_s: float) -> list[str]:
+    return [PY, "-m", "controllers.cli", "pid", "--connect", url, "--signing-key", str(key_file),
+            "--duration", str(duration_s), "--setpoint-alt", "1.0"]  # fmt: skip
+
+
+def fly_behind_relay(tmp_path, key_file, transport: str, relay_kw: dict, duration_s: float):
+    """A lockstep flight of ``fly`` and ``sitl vehicle`` through a relay; returns (fly's exit
+    code, fly's output, the relay)."""
+    veh_args = ["--clock", "lockstep", "--noise-free"]
+    with open(tmp_path / "fly.out", "w+") as fly_out, open(tmp_path / "veh.out", "w") as veh_out:
+        if transport == "udp":
+            fly_port = free_udp_port()
+            relay = UdpRelay(fly_port, **relay_kw)
+            relay.start()
+            fly = start(fly_cmd(f"udpin://127.0.0.1:{fly_port}", key_file, duration_s), fly_out)
+            time.sleep(0.5)  # let fly bind its port, as `sitl run` does
+            link = f"udpout://127.0.0.1:{relay.port}"
+            vehicle = start(vehicle_cmd(key_file, link, extra=veh_args), veh_out)
+        else:
+            vehicle_port = free_tcp_port()
+            link = f"tcpin://127.0.0.1:{vehicle_port}"
+            vehicle = start(vehicle_cmd(key_file, link, extra=veh_args), veh_out)
+            relay = TcpRelay(vehicle_port, **relay_kw)
+            relay.start()
+            fly = start(fly_cmd(f"tcpout://127.0.0.1:{relay.port}", key_file, duration_s), fly_out)
+        try:
+            code = fly.wait(timeout=180)
+        finally:
+            for p in (fly, vehicle):
+                stop(p)
+            relay.stop()
+        fly_out.seek(0)
+        return code, fly_out.read(), relay
+
+
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+def test_fly_ignores_unsigned_and_forged_messages_from_the_vehicle(key_file, tmp_path, transport):
+    """17.3: with a key, fly acts on no unsigned or wrongly signed message (except RADIO_STATUS)
+    and counts them in its 'done' line; on UDP through its datagram decoder, on TCP through
+    pymavlink's parse_buffer. The forged timestamp near 2^48 does not lock the vehicle out."""
+    attack = Attack()
+    code, out, _ = fly_behind_relay(tmp_path, key_file, transport, {"attack": attack}, 5.0)
+    assert "powering off" not in out, out
+    assert attack.rounds == Attack.ROUNDS, out
+    assert code == 0 and "done (ok): landed" in out, out
+    refused = Attack.ROUNDS * Attack.REFUSED_PER_ROUND
+    assert f"{refused} unsigned or badly signed packets ignored" in out, out
+
+
+def test_signing_timestamps_follow_the_wall_clock_in_an_accelerated_run(key_file, tmp_path):
+    """17.4: every signed packet of both ends, through a lockstep run that is faster than real
+    time after a link that came up 5 s late, carries a timestamp within 2 s of the wall clock
+    (10 us units since 2015-01-01) that grows on its stream."""
+    code, out, relay = fly_behind_relay(tmp_path, key_file, "udp", {"down_s": 5.0}, 20.0)
+    assert code == 0 and "done (ok): landed" in out, out
+    sources = {source for _, source, _ in relay.record}
+    assert sources == {"vehicle", "fly"}
+    last: dict[tuple[int, int, int], int] = {}
+    worst = 0.0
+    for wall, source, f in relay.record:
+        assert f[2] & 1, f"unsigned packet from {source}"
+        ts = sig_timestamp(f)
+        worst = max(worst, abs(EPOCH_S + ts / 1e5 - wall))
+        stream = sig_stream(f)
+        assert ts > last.get(stream, -1), f"{source} timestamp went back on {stream}"
+        last[stream] = ts
+    assert worst < 2.0, f"a signing timestamp {worst:.1f} s off the wall clock"
+    # the flight itself (20 s of vehicle time) was faster than real time
+    flying = [w for w, s, f in relay.record if s == "fly" and msg_id(f) == SET_ATTITUDE_TARGET]
+    assert len(flying) > 20 * 36 and flying[-1] - flying[0] < 20.0
+    assert "0 unsigned or badly signed packets ignored" in out, out  # nothing genuine refused
+
+
 # ------------------------------------------------------------------ 17.4: the rule and its cost
 def test_timestamp_is_max_of_last_plus_one_and_wall_clock():
     from controllers.link.datagram import Signing
@@ -281,3 +489,32 @@ def test_signing_cost_per_packet_is_microseconds():
     base_us = min(timeit.repeat(lambda: plain.pack(lpn, *values), number=n, repeat=5)) / n * 1e6
     print(f"timestamp {stamp_us:.2f} us, signed frame {sign_us:.2f} us, unsigned {base_us:.2f} us")
     assert stamp_us < 5.0 and sign_us - base_us < 20.0
+
+
+def test_signed_setpoint_framer_sends_pymavlink_bytes():
+    """fly's signed SET_ATTITUDE_TARGET fast path: with the clock frozen, pymavlink's own bytes
+    (same timestamps, +1 a packet from the start value, same signature)."""
+    from pymavlink import mavutil
+
+    from controllers.link.connection import SetpointFramer
+    from controllers.link.datagram import Signing
+
+    class Sink:
+        def __init__(self) -> None:
+            self.mav = mavutil.mavlink.MAVLink(self, srcSystem=255, srcComponent=191)
+            self.sent: list[bytes] = []
+
+        def write(self, buf) -> None:
+            self.sent.append(bytes(buf))
+
+    ref, fast = Sink(), Sink()
+    ref.mav.signing.secret_key, ref.mav.signing.sign_outgoing = KEY, True
+    ref.mav.signing.link_id, ref.mav.signing.timestamp = 3, 777
+    Signing(KEY, link_id=3, clock=lambda: 777).install(fast.mav)
+    framer = SetpointFramer(fast)
+    for k in range(300):  # sequence numbers wrap
+        args = (k * 28, 1, 1, 0x07, (0.99, 0.01, -0.02, 0.1), 0.0, 0.0, 0.0, 0.6 * (k % 2))
+        ref.mav.set_attitude_target_send(*args)
+        framer.send(*args)
+    assert fast.sent == ref.sent
+    assert sig_timestamp(fast.sent[-1]) == 777 + 299

@@ -12,7 +12,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink import mavutil
 
-from .datagram import crc16
+from .datagram import UNSIGNED_ALLOWED, Signing, crc16
 from .urls import LinkUrl, parse_url
 
 mavlink = mavutil.mavlink
@@ -27,10 +27,12 @@ class LinkOpenError(RuntimeError):
     """The transport could not be opened (port in use, no such device, connection refused)."""
 
 
-def _accept_unsigned(_mav, _msg_id) -> bool:
-    # Outgoing traffic is signed (authenticates our commands to the vehicle). Incoming telemetry is
-    # accepted signed (verified) or unsigned, because many autopilots only check, never sign.
-    return True
+def _allow_unsigned(_mav, msg_id: int) -> bool:
+    """With a key, what may come in unsigned or badly signed: RADIO_STATUS only (the spec's
+    exception). Anything else is refused by pymavlink's decode (a BAD_DATA) and counted in
+    ``signing.reject_count``: a spoofed HEARTBEAT (POWEROFF, disarmed, another mode) or state
+    message must not steer the session. An autopilot that does not sign needs no key here."""
+    return msg_id in UNSIGNED_ALLOWED
 
 
 def open_connection(
@@ -43,7 +45,8 @@ def open_connection(
     """Open the link; return the ``mavutil`` connection object (non-blocking reads).
 
     With ``signing_key`` every outgoing message is signed (MAVLink 2 signing, timestamps from the
-    wall clock as the signing spec requires); incoming messages are verified when signed.
+    wall clock as the signing spec requires) and only verified incoming messages are accepted
+    (plus RADIO_STATUS): ``conn.mav.signing`` is a :class:`~controllers.link.datagram.Signing`.
     """
     link = url if isinstance(url, LinkUrl) else parse_url(url)
     kwargs = {"source_system": source_system, "source_component": source_component}
@@ -69,11 +72,8 @@ def open_connection(
     conn.robust_parsing = True
     conn.mav.robust_parsing = True
     if signing_key is not None:
-        conn.setup_signing(
-            signing_key,
-            sign_outgoing=True,
-            allow_unsigned_callback=_accept_unsigned,
-            link_id=signing_link_id,
+        Signing(signing_key, signing_link_id, allow_unsigned_callback=_allow_unsigned).install(
+            conn.mav
         )
     return conn
 
@@ -81,7 +81,9 @@ def open_connection(
 class SetpointFramer:
     """SET_ATTITUDE_TARGET framed straight from its fields: the bytes, sequence numbers and
     counters of pymavlink's ``set_attitude_target_send`` without building a message object
-    (~3x cheaper). Signed links and links with a send callback use pymavlink itself.
+    (~3x cheaper). Signed with the link's :class:`~controllers.link.datagram.Signing` (what
+    :func:`open_connection` installs: timestamps ``max(last + 1, now)``) when it has one; links
+    signed otherwise or with a send callback use pymavlink itself.
     """
 
     def __init__(self, conn) -> None:
@@ -112,7 +114,13 @@ class SetpointFramer:
     ) -> None:
         conn = self.conn
         mav = conn.mav
-        if mav.signing.sign_outgoing or mav.send_callback is not None or not self._v2:
+        signing = mav.signing
+        signed = signing.sign_outgoing
+        if (
+            (signed and not isinstance(signing, Signing))
+            or mav.send_callback is not None
+            or not self._v2
+        ):
             mav.set_attitude_target_send(
                 time_boot_ms, target_system, target_component, type_mask, q, body_roll_rate,
                 body_pitch_rate, body_yaw_rate, thrust,
@@ -136,13 +144,16 @@ class SetpointFramer:
             ).rstrip(b"\x00")
             or b"\x00"
         )  # fmt: skip  (MAVLink 2 payload truncation, >= 1 byte)
+        flags = 1 if signed else 0  # incompat_flags: MAVLINK_IFLAG_SIGNED
         body = (
-            bytes((0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent))
+            bytes((0xFD, len(payload), flags, 0, mav.seq, mav.srcSystem, mav.srcComponent))
             + self._id_bytes
             + payload
         )
         crc = crc16(body[1:] + self._tail)
         buf = body + bytes((crc & 0xFF, crc >> 8))
+        if signed:
+            buf = signing.sign(buf)
         self._write(conn, buf)
         mav.seq = (mav.seq + 1) % 256
         mav.total_packets_sent += 1
