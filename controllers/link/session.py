@@ -167,6 +167,7 @@ class Session:
         self._stream_cmds: list[PendingCommand] = []
         self._gate_problem: str | None = None
         self._prearm_text: str | None = None  # last "PreArm: ..." style STATUSTEXT
+        self._warning_text: str | None = None  # last STATUSTEXT of severity WARNING or worse
         self._last_cmd = AttitudeThrust(0.0, 0.0, 0.0, 0.0)
         self._yaw_hold = 0.0
         self._signals: dict[str, float] = {}
@@ -510,6 +511,8 @@ class Session:
             self.say(f"vehicle says: {text}")
             if self.flavor is not None and self.flavor.is_prearm_text(text):
                 self._prearm_text = text
+            if msg.severity <= mavlink.MAV_SEVERITY_WARNING:
+                self._warning_text = text
         elif mtype == "PARAM_VALUE":
             if self.flavor is not None:
                 self.flavor.on_param_value(msg)
@@ -719,7 +722,8 @@ class Session:
                 return self._fly(est)
             if pc.state.done:
                 self.exit_code = EXIT_FAILED
-                self.reason = f"mode change refused ({pc.result_name})"
+                why = f": {self._warning_text}" if self._warning_text else ""
+                self.reason = f"mode change refused ({pc.result_name}){why}"
                 self.event(f"{self.reason} -> DISARM")
                 self._begin_disarm()
             return self._idle()
