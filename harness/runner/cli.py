@@ -2,7 +2,9 @@
 
 Exit status: 0 every criterion passed, 1 a criterion failed or a process failed, 2 a usage or
 scenario error (one line on stderr, no traceback; also an ``--out`` that holds files, without
-``--force``).
+``--force``), 3 incomplete: the run ended before its scenario's end (SIGINT, SIGTERM or SIGHUP to
+``sitl run``, or a vehicle that ended early), its data up to there and ``summary.json`` kept.
+A second signal aborts at once: exit 130, no ``summary.json``.
 
 ``harness.cli`` wires it with :func:`add_run_parser` / :func:`run_command`; it also runs on its own
 as ``python -m harness.runner.cli SCENARIO``.
@@ -11,12 +13,15 @@ as ``python -m harness.runner.cli SCENARIO``.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from harness.runner.launcher import LaunchError, ProgressHook, RunPaths, launch
+from harness.runner.launcher import LaunchError, ProgressHook, RunPaths, StopRequest, launch
 from harness.runner.outdir import OutDirInUseError, check_free, claim_new_dir
 from harness.runner.plots import write_plots
 from harness.runner.recording import (
@@ -30,7 +35,11 @@ from harness.runner.recording import (
 from harness.scenario.errors import ScenarioError
 from harness.scenario.schema import Scenario, load_scenario, override
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INCOMPLETE = 0, 1, 2, 3
+EXIT_ABORTED = 130
+EXIT_CODES = {"pass": EXIT_OK, "fail": EXIT_FAILED, "incomplete": EXIT_INCOMPLETE}
+#: what ends a run early but judged (incomplete); SIGHUP: the terminal went away
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def _seed(text: str) -> int:
@@ -94,7 +103,9 @@ def add_run_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
             "on a free local UDP port; record truth.csv, controller.csv, vehicle.tlog, "
             "plots/*.png and summary.json in DIR. Exit 0 if every criterion passes, 1 if one "
             "fails or a process fails, 2 for a usage or scenario error or an --out that holds "
-            "files (without --force). Format: docs/scenarios.md"
+            "files (without --force), 3 if the run ended before its scenario's end (SIGINT, "
+            "SIGTERM or SIGHUP: the data so far is kept and judged incomplete). Format: "
+            "docs/scenarios.md"
         ),
     )
     return configure_parser(p)
@@ -113,6 +124,36 @@ def _run_files(paths: RunPaths) -> tuple[Path, ...]:
         paths.summary_json, paths.truth_csv, paths.controller_csv, paths.tlog,
         paths.step_latency_csv, paths.setpoints_json, paths.vehicle_log, paths.controller_log,
     )  # fmt: skip
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[StopRequest | None]:
+    """While the block runs, SIGINT/SIGTERM/SIGHUP ask the launcher to end the run early and
+    keep its data (judged incomplete), instead of killing the runner with its processes left
+    running and no summary; a second signal raises ``KeyboardInterrupt`` (abort at once).
+
+    Signals that were ignored stay ignored (``nohup``). Handlers live in the main thread only:
+    a run in another thread (a Dask worker's task) yields ``None`` and is stopped by its caller.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield None
+        return
+    stop = StopRequest()
+
+    def handler(signum: int, frame: Any) -> None:
+        if stop.requested:
+            raise KeyboardInterrupt
+        stop.request(signal.Signals(signum).name)
+
+    previous = {}
+    for sig in STOP_SIGNALS:
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            previous[sig] = signal.signal(sig, handler)
+    try:
+        yield stop
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def _err(message: str) -> None:
@@ -157,6 +198,25 @@ def run_command(
     paths = RunPaths(out)
     for stale in _run_files(paths):  # only there with --force (or a sweep's own seed dir)
         stale.unlink(missing_ok=True)
+    with stop_on_signals() as stop:
+        try:
+            return _run(args, scenario, seed, paths, on_progress, on_evaluation, stop,
+                        launch_options)  # fmt: skip
+        except KeyboardInterrupt:
+            _err(f"aborted: no summary.json; the logs so far are in {paths.out_dir}")
+            return EXIT_ABORTED
+
+
+def _run(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    seed: int,
+    paths: RunPaths,
+    on_progress: ProgressHook | None,
+    on_evaluation: Callable[[Evaluation], None] | None,
+    stop: StopRequest | None,
+    launch_options: dict[str, Any],
+) -> int:
     started = now_utc()
     quiet = getattr(args, "no_progress", False)
     try:
@@ -167,14 +227,12 @@ def run_command(
             timeout_wall_s=getattr(args, "timeout", None),
             progress=not quiet,
             on_progress=on_progress,
+            stop=stop,
             **launch_options,
         )
     except LaunchError as exc:
         _err(str(exc))
         return EXIT_FAILED
-    except KeyboardInterrupt:
-        _err("interrupted")
-        return 130
     evaluation = evaluate(scenario, paths)
     if on_evaluation is not None:
         on_evaluation(evaluation)
@@ -188,7 +246,7 @@ def run_command(
     summary = build_summary(scenario, seed, paths, result, evaluation, plots, started)
     write_summary(paths, summary)
     _report(summary, paths)
-    return EXIT_OK if summary["passed"] else EXIT_FAILED
+    return EXIT_CODES[summary["verdict"]]
 
 
 def _report(summary: dict, paths: RunPaths) -> None:
@@ -198,10 +256,12 @@ def _report(summary: dict, paths: RunPaths) -> None:
         extra = f" ({c['reason']})" if c.get("reason") else ""
         print(f"  {c['verdict'].upper():4}  {c['expr']}   [value {shown}]{extra}", file=w)
     for failure in summary["failures"]:
-        if not failure.startswith("criterion failed"):
+        if not failure.startswith(("criterion failed", "incomplete: ")):
             print(f"  FAIL  {failure}", file=w)
     rtf = summary.get("realtime_factor")
-    verdict = "PASSED" if summary["passed"] else "FAILED"
+    verdict = {"pass": "PASSED", "fail": "FAILED"}.get(summary["verdict"], "INCOMPLETE")
+    if summary["incomplete_reason"]:
+        verdict += f" ({summary['incomplete_reason']})"
     print(
         f"sitl run: {summary['scenario']['name']} {verdict}: {summary['sim_time_s']:.1f} s sim in "
         f"{summary['wall_time_s']:.1f} s wall"

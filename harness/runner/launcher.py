@@ -4,7 +4,9 @@ The controller is started first (it binds ``udpin://127.0.0.1:PORT``), then the 
 (``udpout://`` to that port). The vehicle ends the run by exiting after ``--duration`` sim
 seconds; the controller is then stopped (SIGINT, then SIGTERM, then SIGKILL, with grace).
 Timeline events handled by the runner (``controller_kill``, ``controller_stop``) fire when the
-vehicle's ``progress t_s=...`` lines reach their time.
+vehicle's ``progress t_s=...`` lines reach their time. A :class:`StopRequest` (``sitl run`` sets
+it on SIGINT/SIGTERM/SIGHUP) ends the run early the way the vehicle's own end does, so the data
+up to the stop is kept.
 
 This module never imports the controller package: it runs ``python -m controllers.cli``.
 """
@@ -116,6 +118,8 @@ class LaunchResult:
     sim_time_s: float = 0.0
     vehicle_rtf: float | None = None
     timed_out: bool = False
+    stopped_by_signal: str | None = None
+    """The signal (``"SIGTERM"``) on which the runner ended the run before its end, if any."""
     fired_events: list[dict[str, Any]] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
 
@@ -143,6 +147,26 @@ class VehicleOptions:
             raise ValueError(
                 f"lockstep_spin_wall_s must be a finite number >= 0 or None, got {spin!r}"
             )
+
+
+class StopRequest:
+    """A request to end a run before its scenario's end, set from a signal handler.
+
+    Only a flag: the launcher polls it in its loop and stops the vehicle as its own end does
+    (SIGINT: it closes truth.csv and sends its POWEROFF heartbeat, on which ``fly`` ends), so the
+    partial logs are complete up to the stop and the run can be judged incomplete.
+    """
+
+    def __init__(self) -> None:
+        self.signal_name: str | None = None
+
+    def request(self, signal_name: str) -> None:
+        if self.signal_name is None:
+            self.signal_name = signal_name
+
+    @property
+    def requested(self) -> bool:
+        return self.signal_name is not None
 
 
 class LaunchError(Exception):
@@ -326,6 +350,7 @@ def launch(
     vehicle_options: VehicleOptions | None = None,
     controller_exit_grace_s: float = 2.0,
     forkserver: ForkServer | None = None,
+    stop: StopRequest | None = None,
 ) -> LaunchResult:
     """Run both processes to completion; never raises for process failures (see ``failures``).
 
@@ -335,8 +360,10 @@ def launch(
     ``vehicle_options``: :class:`VehicleOptions` (``None``: the defaults). ``forkserver``: fork
     both processes from it instead of exec'ing them (same argv, same processes; a hover_bootstrap
     run took ~17 % less wall time, see :mod:`harness.runner.forkserver`); argv it cannot fork are
-    exec'd.
+    exec'd. ``stop``: once requested, the run ends early (``result.stopped_by_signal``); process
+    exits that follow it are its consequence, not failures.
     """
+    stop = stop or StopRequest()
     paths.out_dir.mkdir(parents=True, exist_ok=True)
     if scenario.controller.schedule_flag:
         paths.setpoints_json.write_text(
@@ -368,6 +395,11 @@ def launch(
         ctl.pid = cproc.pid
         deadline = time.monotonic() + bind_timeout_s
         while not udp_port_bound(port):
+            if stop.requested:
+                result.stopped_by_signal = stop.signal_name
+                _stop(cproc, stop_grace_s)
+                ctl.returncode, ctl.stopped_by = cproc.returncode, "runner"
+                return result
             if cproc.poll() is not None:
                 ctl.returncode = cproc.returncode
                 ctl.failed = True
@@ -445,6 +477,20 @@ def launch(
                     controller_event_exit |= _fire(ev, phase, cproc, t_s, result)
                 if on_progress is not None:
                     on_progress(t_s, handles)
+            if stop.requested and vproc.poll() is None:
+                # as at the vehicle's own end: SIGINT, it finishes the tick, closes truth.csv and
+                # sends POWEROFF, on which the controller ends its session
+                result.stopped_by_signal = stop.signal_name
+                stopped_at_s = result.sim_time_s
+                veh.stopped_by = "runner"
+                veh.note = f"stopped at about t={stopped_at_s:.1f} s sim on {stop.signal_name}"
+                said = (
+                    f"sitl run: {stop.signal_name}: stopping the run at about t={stopped_at_s:.1f}"
+                    " s sim, keeping its data (send it again to abort at once)"
+                )
+                (bar.write if bar is not None else print)(said, file=sys.stderr)
+                _stop(vproc, stop_grace_s)
+                break
             if controller_exit_s is None and cproc.poll() is not None:
                 # classified once the vehicle is done too (_classify_controller_exit): an exit
                 # at the vehicle's end (POWEROFF heard) is not a death mid-run
@@ -476,9 +522,13 @@ def launch(
                 _stop(vproc, stop_grace_s)
                 break
         reader.join(5.0)
+        while not progress_q.empty():  # lines the vehicle printed while it was stopped
+            result.sim_time_s, result.vehicle_rtf = progress_q.get_nowait()
         veh.returncode = vproc.returncode
         if stalled:
             veh.failed = True
+        elif result.stopped_by_signal:
+            pass  # its exit is the stop's, whatever the code; the run is judged incomplete
         elif veh.returncode != 0 and not result.timed_out:
             veh.failed = True
             veh.note = _describe_exit(veh.returncode)
@@ -496,6 +546,8 @@ def launch(
             ctl.returncode = cproc.returncode
             if last in ("SIGTERM", "SIGKILL"):
                 ctl.note = f"did not exit on SIGINT within {stop_grace_s:g} s; needed {last}"
+        elif result.stopped_by_signal and controller_exit_s is None:
+            ctl.returncode = cproc.returncode  # it ended on the stop (POWEROFF, or the signal)
         else:
             if controller_exit_s is None:
                 ctl.returncode = cproc.returncode
@@ -505,7 +557,12 @@ def launch(
                 vehicle_ended=veh.returncode == 0 and not result.timed_out,
                 duration_s=scenario.duration_s,
             )  # fmt: skip
-        if bar is not None and not result.timed_out and veh.returncode == 0:
+        if (
+            bar is not None
+            and not (result.timed_out or result.stopped_by_signal)
+            and veh.returncode == 0
+            and result.sim_time_s >= scenario.duration_s - PROGRESS_PERIOD_S - 1e-9
+        ):
             bar.n = bar.total
             bar.refresh()
     except KeyboardInterrupt:

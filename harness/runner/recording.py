@@ -1,4 +1,11 @@
-"""Evaluate a finished run and write ``summary.json``."""
+"""Evaluate a finished run and write ``summary.json``.
+
+A run is judged ``pass``, ``fail`` or ``incomplete``. Incomplete: its truth.csv stops short of
+the scenario's end (stopped by a signal, or a vehicle that ended early without failing), so the
+criteria whose windows it never reached cannot be judged; it never passes. A short run with a
+process failure (vehicle killed, wall-clock timeout, stall) or a criterion that failed on a window
+it did cover stays a ``fail``.
+"""
 
 from __future__ import annotations
 
@@ -13,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from harness.runner.launcher import LaunchResult, RunPaths
+from harness.runner.launcher import PROGRESS_PERIOD_S, LaunchResult, RunPaths
 from harness.scenario.criteria import CriterionResult
 from harness.scenario.metrics import (
     DEFAULT_REPORT,
@@ -25,7 +32,48 @@ from harness.scenario.metrics import (
 )
 from harness.scenario.schema import Scenario
 
-SUMMARY_VERSION = 1
+#: 2: ``verdict`` (pass / fail / incomplete), ``complete``, ``incomplete_reason``; a criterion's
+#: verdict may be ``incomplete`` (its window reaches past the end of an incomplete run)
+SUMMARY_VERSION = 2
+
+#: a run is complete when its truth.csv reaches the scenario's end within this many control ticks
+END_TOLERANCE_TICKS = 1.5
+
+
+@dataclass(frozen=True)
+class Completeness:
+    """How far the run got: ``reached_s`` of simulation time, and why it is short if it is."""
+
+    reached_s: float
+    tolerance_s: float
+    reason: str | None = None
+
+    @property
+    def complete(self) -> bool:
+        return self.reason is None
+
+
+def completeness(scenario: Scenario, launch: LaunchResult, evaluation: Evaluation) -> Completeness:
+    """Judged by the sim time truth.csv reached against the scenario's duration (the vehicle's
+    last progress line when there is no truth.csv), not by how the processes exited: a vehicle
+    that ends early with exit code 0 has still not flown the scenario."""
+    reached, tol = launch.sim_time_s, PROGRESS_PERIOD_S + 1e-9
+    t = evaluation.data.truth.get("time_s") if evaluation.data is not None else None
+    if t is not None and t.size and t.dtype.kind == "f":
+        reached, tol = float(t[-1]), END_TOLERANCE_TICKS / scenario.vehicle.control_hz
+    if reached >= scenario.duration_s - tol:
+        return Completeness(reached, tol)  # a stop after the end cut nothing off
+    at = f"sim t = {reached:.1f} s of {scenario.duration_s:g} s"
+    if launch.stopped_by_signal:
+        return Completeness(reached, tol, f"stopped by {launch.stopped_by_signal} at {at}")
+    veh = launch.vehicle
+    if veh.pid is None:
+        return Completeness(reached, tol, f"the vehicle did not start ({at})")
+    if veh.stopped_by == "timeout":
+        return Completeness(reached, tol, f"the wall-clock timeout stopped the vehicle at {at}")
+    if veh.stopped_by is not None:
+        return Completeness(reached, tol, f"the runner stopped the vehicle at {at} ({veh.note})")
+    return Completeness(reached, tol, f"the vehicle ended at {at} (exit code {veh.returncode})")
 
 
 def versions() -> dict[str, str | None]:
@@ -111,25 +159,44 @@ def build_summary(
     plots: list[Path],
     started_utc: datetime,
 ) -> dict[str, Any]:
-    passed = launch.ok and evaluation.criteria_passed
-    sim_time_s = launch.sim_time_s
-    if evaluation.data is not None and evaluation.data.truth.get("time_s") is not None:
-        t = evaluation.data.truth["time_s"]
-        if t.size and t.dtype.kind == "f":
-            sim_time_s = float(t[-1])
+    done = completeness(scenario, launch, evaluation)
+    sim_time_s = done.reached_s
+    criteria = [r.to_json() for r in evaluation.criteria]
+    judged = list(evaluation.criteria)
+    if not done.complete:
+        # a window the run never reached cannot pass (nor fail) on the part it did reach
+        judged = []
+        for r, c in zip(evaluation.criteria, criteria, strict=True):
+            if r.criterion.window[1] > done.reached_s + done.tolerance_s:
+                c["verdict"] = "incomplete"
+                c["reason"] = (
+                    f"not judged: its window ends at {r.criterion.window[1]:g} s, the run at "
+                    f"{done.reached_s:.1f} s; the value is over the part it reached"
+                )
+            else:
+                judged.append(r)
+    if done.complete:
+        verdict = "pass" if launch.ok and evaluation.criteria_passed else "fail"
+    else:  # what failed before the end stays failed; only an open verdict is "incomplete"
+        verdict = "incomplete" if launch.ok and all(r.passed for r in judged) else "fail"
     wall = launch.wall_time_s
-    failures = list(launch.failures)
+    failures = list(launch.failures)  # the cause first, if a process failed
+    if done.reason:
+        failures.append(f"incomplete: {done.reason}")
     if evaluation.problem:
         failures.append(evaluation.problem)
     failures += [
         f"criterion failed: {r.criterion.text} (value {_fmt(r.value)})"
-        for r in evaluation.criteria
+        for r in judged
         if not r.passed
     ]
     return _clean(
         {
             "summary_version": SUMMARY_VERSION,
-            "passed": passed,
+            "passed": verdict == "pass",
+            "verdict": verdict,
+            "complete": done.complete,
+            "incomplete_reason": done.reason,
             "scenario": {
                 "name": scenario.name,
                 "description": scenario.description,
@@ -154,7 +221,7 @@ def build_summary(
                 }
                 for name, mv in evaluation.metrics.items()
             },
-            "criteria": [r.to_json() for r in evaluation.criteria],
+            "criteria": criteria,
             "events": [e.to_json() for e in scenario.events],
             "fired_events": launch.fired_events,
             "processes": {
@@ -167,6 +234,7 @@ def build_summary(
             },
             "mavlink_port": launch.port,
             "timed_out": launch.timed_out,
+            "stopped_by_signal": launch.stopped_by_signal,
             "failures": failures,
             "files": {
                 name: p.name if p.parent == paths.out_dir else str(p.relative_to(paths.out_dir))

@@ -15,6 +15,8 @@ one of the paper's categories (V.B) from its ``truth.csv``:
   autocorrelation peak at a non-zero lag) or simply large.
 - ``no_recovery``: airborne and accurate overall, but a recovery criterion failed.
 - ``process``: the controller or the vehicle failed (not a learning failure).
+- ``incomplete``: the run ended before its scenario's end without a failure of its own (stopped
+  by a signal, a vehicle that ended early): not passed, and not a verdict on the controller.
 - ``other``: any other failed criterion.
 
 Pure functions on plain data: tests feed synthetic results.
@@ -31,8 +33,13 @@ from typing import Any
 import numpy as np
 
 FAILURE_MODES = (
-    "crash", "flyaway", "never_airborne", "oscillation", "no_recovery", "process", "other",
+    "crash", "flyaway", "never_airborne", "oscillation", "no_recovery", "process", "incomplete",
+    "other",
 )  # fmt: skip
+
+#: summaries before summary_version 2 did not say whether the run reached its end: it did if its
+#: sim time is within this of the scenario's duration (a control tick is <= 0.1 s)
+LEGACY_END_TOLERANCE_S = 0.1
 
 #: What ``fly``'s safety layer says when the vehicle climbs through its ceiling
 #: (``controllers.link.safety``; a real ``fly pid`` under a low ``--ceiling-m`` in
@@ -119,6 +126,24 @@ def periodicity(err: np.ndarray, min_lag: int = 18) -> float:
     return float(seg[below[0] :].max())
 
 
+def run_complete(summary: dict) -> bool:
+    """Whether the run reached its scenario's end: the summary's own ``complete``, else (older
+    summaries) its sim time against the scenario's duration; unknown counts as complete."""
+    if "complete" in summary:
+        return bool(summary["complete"])
+    sim = summary.get("sim_time_s")
+    duration = summary.get("scenario", {}).get("duration_s")
+    if isinstance(sim, int | float) and isinstance(duration, int | float):
+        return sim >= duration - LEGACY_END_TOLERANCE_S
+    return True
+
+
+def run_passed(summary: dict) -> bool:
+    """Passed, and over the whole scenario: a run cut short never counts as passed, also in
+    summaries written before ``sitl run`` judged completeness."""
+    return bool(summary.get("passed")) and run_complete(summary)
+
+
 def classify(
     summary: dict,
     t_s: np.ndarray | None = None,
@@ -129,11 +154,18 @@ def classify(
     periodic_threshold: float = 0.3,
 ) -> tuple[str | None, str]:
     """Failure mode of a run (``None`` if it passed) and a one-line reason."""
-    if summary.get("passed"):
+    if run_passed(summary):
         return None, ""
     crashed = summary.get("metrics", {}).get("crashed", {}).get("value")
     if crashed:
         return "crash", "crash detector fired"
+    if summary.get("verdict", "incomplete") == "incomplete" and not run_complete(summary):
+        # checked before the criteria: they were judged on part of their windows at most
+        reason = summary.get("incomplete_reason") or (
+            f"sim time {summary.get('sim_time_s')} s of "
+            f"{summary.get('scenario', {}).get('duration_s')} s"
+        )
+        return "incomplete", reason
     failures = summary.get("failures", [])
     proc = [f for f in failures if not f.startswith("criterion failed")]
     crit = [f for f in failures if f.startswith("criterion failed")]
@@ -196,7 +228,7 @@ def result_from_summary(
     mode, detail = classify(summary, t, a, g, setpoint_m)
     return RunResult(
         seed=seed,
-        passed=bool(summary.get("passed")),
+        passed=run_passed(summary),
         takeoff_time_s=(
             sustained_takeoff(t, a)
             if t is not None and a is not None

@@ -7,8 +7,9 @@ cluster (``pip install 'smp-sitl[cluster]'``; every worker needs smp-sitl instal
 scenario file at the same path, and ``--out`` on a shared file system). Writes
 ``OUT/sweep.json`` (per run and aggregate) and the paper-style figures ``OUT/fig*.png``.
 
-An ``--out`` that holds files is refused unless ``--force`` (each seed's files are replaced) or
-``--rescan``.
+A run that did not reach its scenario's end (summary verdict ``incomplete``, e.g. a run stopped
+by Ctrl-C) is not passed: failure mode ``incomplete``. An ``--out`` that holds files is refused
+unless ``--force`` (each seed's files are replaced) or ``--rescan``.
 
 Exit status: 0 the sweep ran (whatever the success rate; read sweep.json), 2 usage error (also
 an ``--out`` that holds files, without ``--force``).
