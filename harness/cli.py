@@ -1,6 +1,8 @@
 """``sitl``: the simulated vehicle (``sitl vehicle``) and the scenario runner (``sitl run``).
 
-Exit status: 0 success, 1 a run or criterion failed, 2 usage or configuration error.
+Exit status: 0 success, 1 a run or criterion failed, 2 usage or configuration error (also an
+``--out`` that holds files, without ``--force``), 3 ``sitl run`` ended before its scenario's end
+(incomplete; see :mod:`harness.runner.cli`).
 """
 
 from __future__ import annotations
