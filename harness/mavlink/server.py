@@ -10,9 +10,17 @@ CRCs, garbage bytes, unknown message ids, messages for other systems/components,
 input ever raises. Counts are reported in a STATUSTEXT and a log line every ``report_interval_s``
 of sim time when they changed.
 
-Replies (COMMAND_ACK, PARAM_VALUE, STATUSTEXT, PING, TIMESYNC, MESSAGE_INTERVAL, FTP NAK) are queued
-and go out at the start of the next burst (deterministic in lockstep; use :meth:`flush` to send
-them at once outside the tick loop).
+Replies (COMMAND_ACK, PARAM_VALUE, STATUSTEXT, PING, TIMESYNC, MESSAGE_INTERVAL, FTP NAK,
+MISSION_ACK, MISSION_COUNT) are queued and go out at the start of the next burst (deterministic in
+lockstep; use :meth:`flush` to send them at once outside the tick loop).
+
+Hostile field values in well-formed packets are refused where they enter, never raised: a
+command parameter that stands for an id is checked once (:func:`_integer_param`), the stream
+scheduler refuses intervals MESSAGE_INTERVAL cannot report, the parameter table refuses NaN and
+out-of-bounds values (the PARAM_VALUE echo carries the kept value), and the mission protocol is
+answered for a vehicle that stores no mission. Every refusal is counted in :attr:`stats`
+(``commands_denied``/``_unsupported``/..., by the COMMAND_ACK encoder; ``params_rejected``;
+``mission_refused``).
 
 Signing (``signing_key``, 32 bytes): everything we send is signed; like PX4 and ArduPilot, every
 unsigned or badly signed incoming message is refused (counted) except RADIO_STATUS. Telemetry still
@@ -79,8 +87,15 @@ _SET_MODE = 11
 _PARAM_REQUEST_READ = 20
 _PARAM_REQUEST_LIST = 21
 _PARAM_SET = 23
+_MISSION_ITEM = 39
+_MISSION_REQUEST = 40
+_MISSION_REQUEST_LIST = 43
+_MISSION_COUNT = 44
+_MISSION_CLEAR_ALL = 45
+_MISSION_REQUEST_INT = 51
 _REQUEST_DATA_STREAM = 66
 _MANUAL_CONTROL = 69
+_MISSION_ITEM_INT = 73
 _COMMAND_INT = 75
 _COMMAND_LONG = 76
 _SET_ATTITUDE_TARGET = 82
@@ -91,6 +106,24 @@ _CMD_GET_MESSAGE_INTERVAL = 510
 _CMD_SET_MESSAGE_INTERVAL = 511
 _CMD_REQUEST_MESSAGE = 512
 _CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+#: the commands whose param1 is a message id
+_MESSAGE_ID_COMMANDS = frozenset(
+    {_CMD_GET_MESSAGE_INTERVAL, _CMD_SET_MESSAGE_INTERVAL, _CMD_REQUEST_MESSAGE}
+)
+_MAX_MESSAGE_ID = 0xFFFFFF  # MAVLink 2 message ids have 24 bits
+_MAX_REPORTED_MESSAGE_ID = 0xFFFF  # MESSAGE_INTERVAL.message_id is a uint16
+
+# MAV_MISSION_TYPE (mission, geofence, rally points; ALL only for clearing) and MAV_MISSION_RESULT
+_MISSION_TYPES = frozenset({0, 1, 2})
+_MISSION_TYPE_ALL = 255
+_MISSION_ACCEPTED = 0
+_MISSION_UNSUPPORTED = 3
+_MISSION_NO_SPACE = 4
+_MISSION_INVALID_SEQUENCE = 13
+_MISSION_MESSAGES = (
+    _MISSION_ITEM, _MISSION_REQUEST, _MISSION_REQUEST_LIST, _MISSION_COUNT, _MISSION_CLEAR_ALL,
+    _MISSION_REQUEST_INT, _MISSION_ITEM_INT,
+)  # fmt: skip
 
 _FTP_OPEN_OPCODES = frozenset({3, 4, 6, 11})  # ListDirectory, OpenFileRO, CreateFile, OpenFileWO
 _FTP_ERR_UNKNOWN_COMMAND = 7
@@ -221,6 +254,7 @@ class VehicleServer:
             _SET_ATTITUDE_TARGET: self._on_set_attitude_target,
             _FILE_TRANSFER_PROTOCOL: self._on_ftp,
             _TIMESYNC: self._on_timesync,
+            **dict.fromkeys(_MISSION_MESSAGES, self._on_mission),
         }
 
     # ------------------------------------------------------------------ setup
@@ -266,7 +300,10 @@ class VehicleServer:
     def _dispatch(self, m) -> int:
         st = self.stats
         msg_id = m.get_msgId()
-        if msg_id < 0:  # BAD_DATA
+        if msg_id < 0:  # BAD_DATA, or a good frame of an id the dialect lacks (MAVLink_unknown)
+            if isinstance(m, mavlink.MAVLink_unknown):  # its id is -2 (MAVLINK_MSG_ID_UNKNOWN)
+                st["unknown_msgid"] += 1
+                return 0
             reason = str(getattr(m, "reason", ""))
             if "CRC" in reason:
                 st["bad_crc"] += 1
@@ -276,9 +313,6 @@ class VehicleServer:
                 st["bad_signature"] += 1
             else:
                 st["malformed"] += 1
-            return 0
-        if isinstance(m, mavlink.MAVLink_unknown):
-            st["unknown_msgid"] += 1
             return 0
         st["rx_packets"] += 1
         if self.tap is not None:
@@ -376,21 +410,19 @@ class VehicleServer:
 
     def _execute_command(self, cmd: int, p: list[float]) -> int:
         sched = self.scheduler
-        if cmd == _CMD_SET_MESSAGE_INTERVAL:
-            if not (math.isfinite(p[0]) and math.isfinite(p[1])):
+        if cmd in _MESSAGE_ID_COMMANDS:
+            mid = _integer_param(p[0], _MAX_MESSAGE_ID)
+            if mid is None:  # NaN, 1e30, -1, 32.5, 2**24 ...: no message has that id
                 return MAV_RESULT_DENIED
-            ok = sched.set_interval_us(int(p[0]), p[1])
-            return MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED
-        if cmd == _CMD_GET_MESSAGE_INTERVAL:
-            if not math.isfinite(p[0]):
-                return MAV_RESULT_DENIED
-            mid = int(p[0])
-            self._replies.append(self.telemetry.message_interval(mid, sched.interval_us(mid)))
-            return MAV_RESULT_ACCEPTED
-        if cmd == _CMD_REQUEST_MESSAGE:
-            if not math.isfinite(p[0]):
-                return MAV_RESULT_DENIED
-            return MAV_RESULT_ACCEPTED if sched.request_once(int(p[0])) else MAV_RESULT_DENIED
+            if cmd == _CMD_SET_MESSAGE_INTERVAL:  # the scheduler checks the interval
+                ok = sched.set_interval_us(mid, p[1])
+                return MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED
+            if cmd == _CMD_GET_MESSAGE_INTERVAL:
+                if mid > _MAX_REPORTED_MESSAGE_ID:  # MESSAGE_INTERVAL cannot name it
+                    return MAV_RESULT_DENIED
+                self._replies.append(self.telemetry.message_interval(mid, sched.interval_us(mid)))
+                return MAV_RESULT_ACCEPTED
+            return MAV_RESULT_ACCEPTED if sched.request_once(mid) else MAV_RESULT_DENIED
         if cmd == _CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             sched.request_once(tm.AUTOPILOT_VERSION)
             return MAV_RESULT_ACCEPTED
@@ -448,12 +480,12 @@ class VehicleServer:
         idx = int(m.param_index)
         if idx >= 0:
             if idx >= len(pt):
-                self._text(SEV_WARNING, f"param index {idx} out of range")
+                self._param_rejected(f"param index {idx} out of range")
                 return
         else:
             name = _param_name(m.param_id)
             if name not in pt:
-                self._text(SEV_WARNING, f"unknown parameter {name}")
+                self._param_rejected(f"unknown parameter {name}")
                 return
             idx = pt.index_of(name)
         self._replies.append(self._param_value_frame(idx))
@@ -461,8 +493,8 @@ class VehicleServer:
     def _on_param_set(self, m, src_sys, src_comp):
         pt = self.params
         name = _param_name(m.param_id)
-        if name not in pt:
-            self._text(SEV_WARNING, f"unknown parameter {name}")
+        if name not in pt:  # no PARAM_VALUE: there is none to echo (PX4 and ArduPilot alike)
+            self._param_rejected(f"unknown parameter {name}")
             return
         spec = pt.spec(name)
         raw = float(m.param_value)
@@ -473,9 +505,37 @@ class VehicleServer:
             value = raw
         try:
             pt.set(name, value)
-        except ParamError as exc:
-            self._text(SEV_WARNING, f"param set rejected: {exc}")
+        except ParamError as exc:  # NaN, out of bounds ...: the echo carries the kept value
+            self._param_rejected(f"param set rejected: {exc}")
         self._replies.append(self._param_value_frame(pt.index_of(name)))
+
+    def _param_rejected(self, reason: str) -> None:
+        self.stats["params_rejected"] = self.stats.get("params_rejected", 0) + 1
+        self._text(SEV_WARNING, reason)
+
+    # -- missions
+    def _on_mission(self, m, src_sys, src_comp):
+        """The mission protocol for a vehicle that stores no mission, geofence or rally points
+        (it flies offboard): a download is an empty list (MISSION_COUNT 0), an upload of any
+        item is refused with MISSION_ACK NO_SPACE (of zero items, or a clear, accepted), and
+        items or item requests outside a transfer are out of sequence. Unknown mission types
+        are UNSUPPORTED. Refusals are counted (``mission_refused``)."""
+        msg_id = m.get_msgId()
+        mtype = int(getattr(m, "mission_type", 0))
+        if mtype not in _MISSION_TYPES and not (
+            msg_id == _MISSION_CLEAR_ALL and mtype == _MISSION_TYPE_ALL
+        ):
+            result = _MISSION_UNSUPPORTED
+        elif msg_id == _MISSION_REQUEST_LIST:
+            self._replies.append(self.telemetry.mission_count(0, mtype, src_sys, src_comp))
+            return
+        elif msg_id == _MISSION_COUNT:
+            result = _MISSION_ACCEPTED if int(m.count) == 0 else _MISSION_NO_SPACE
+        elif msg_id == _MISSION_CLEAR_ALL:
+            result = _MISSION_ACCEPTED
+        else:  # MISSION_ITEM(_INT), MISSION_REQUEST(_INT): no transfer is in progress
+            result = _MISSION_INVALID_SEQUENCE
+        self._replies.append(self.telemetry.mission_ack(result, mtype, src_sys, src_comp))
 
     # ------------------------------------------------------------------ output
     def _text(self, severity: int, text: str) -> None:
@@ -645,6 +705,14 @@ class VehicleServer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _integer_param(value: float, max_value: int) -> int | None:
+    """A command parameter that stands for an integer (an id, an index): the integer if the
+    value is one in [0, max_value], else None (NaN, +-inf, fractions, out of range)."""
+    if not (0 <= value <= max_value) or value != math.floor(value):
+        return None  # (NaN fails the comparison)
+    return int(value)
 
 
 def _param_name(raw) -> str:

@@ -37,6 +37,8 @@ ATTITUDE = 30
 ATTITUDE_QUATERNION = 31
 LOCAL_POSITION_NED = 32
 GLOBAL_POSITION_INT = 33
+MISSION_COUNT = 44
+MISSION_ACK = 47
 COMMAND_ACK = 77
 HIGHRES_IMU = 105
 FILE_TRANSFER_PROTOCOL = 110
@@ -142,6 +144,18 @@ def _i32(v: float) -> int:
     return -(2**31) if v < -(2**31) else 2**31 - 1 if v > 2**31 - 1 else v
 
 
+#: The longest interval MESSAGE_INTERVAL can report (its interval_us is an int32), ~35.8 min
+MAX_INTERVAL_US = 2**31 - 1
+
+#: MAV_RESULT -> the server's counter of commands answered that way (all but ACCEPTED)
+_REFUSED_COUNTERS = {
+    1: "commands_temporarily_rejected",
+    2: "commands_denied",
+    3: "commands_unsupported",
+    4: "commands_failed",
+}
+
+
 class StreamScheduler:
     """Per-message intervals on simulation time, plus one-shot requests."""
 
@@ -153,9 +167,10 @@ class StreamScheduler:
         self.order = tuple(m for m in BURST_ORDER if m in self.defaults)
 
     def set_interval_us(self, msg_id: int, interval_us: float) -> bool:
-        """MAV_CMD_SET_MESSAGE_INTERVAL semantics; False for messages we cannot stream."""
-        if msg_id not in self.defaults or not math.isfinite(interval_us):
-            return False
+        """MAV_CMD_SET_MESSAGE_INTERVAL semantics; False for messages we cannot stream and
+        intervals that are not a number in [-1, MAX_INTERVAL_US] (-1 disables, 0 default)."""
+        if msg_id not in self.defaults or not (-1.0 <= interval_us <= MAX_INTERVAL_US):
+            return False  # (NaN fails the comparison too)
         if interval_us < 0:
             self.intervals[msg_id] = None
         elif interval_us == 0:
@@ -172,7 +187,7 @@ class StreamScheduler:
         iv = self.intervals[msg_id]
         if iv is None:
             return -1
-        return max(1, round(iv * 1e6))
+        return min(max(1, round(iv * 1e6)), MAX_INTERVAL_US)
 
     def request_once(self, msg_id: int) -> bool:
         if msg_id not in self.defaults:
@@ -236,6 +251,8 @@ class TelemetryEncoder:
                 PING,
                 TIMESYNC,
                 COMMAND_ACK,
+                MISSION_ACK,
+                MISSION_COUNT,
                 STATUSTEXT,
                 PARAM_VALUE,
                 MESSAGE_INTERVAL,
@@ -608,8 +625,27 @@ class TelemetryEncoder:
 
     # -- replies (not streams) --------------------------------------------------------------
     def command_ack(self, command: int, result: int, target_system: int, target_component: int):
+        """COMMAND_ACK; every result but ACCEPTED is counted in the server's stats (e.g.
+        ``commands_denied``), whichever handler refused the command."""
+        refused = _REFUSED_COUNTERS.get(result)
+        if refused is not None:
+            self.stats[refused] = self.stats.get(refused, 0) + 1
         return self.framer.pack(
             self._t[COMMAND_ACK], command, result, 0, 0, target_system, target_component
+        )
+
+    def mission_ack(self, result: int, mission_type: int, target_system: int, target_comp: int):
+        """MISSION_ACK (MAV_MISSION_RESULT ``result``); all but ACCEPTED counted as
+        ``mission_refused``."""
+        if result != 0:
+            self.stats["mission_refused"] = self.stats.get("mission_refused", 0) + 1
+        return self.framer.pack(
+            self._t[MISSION_ACK], target_system, target_comp, result, mission_type
+        )
+
+    def mission_count(self, count: int, mission_type: int, target_system: int, target_comp: int):
+        return self.framer.pack(
+            self._t[MISSION_COUNT], count, target_system, target_comp, mission_type
         )
 
     def statustext(self, severity: int, text: str) -> bytes:
