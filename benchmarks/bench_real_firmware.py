@@ -78,13 +78,19 @@ def hover_stats(
 def _fly_cmd(policy: str, url: str, duration_s: float, log: Path, extra: list[str]) -> list[str]:
     return [
         PY, "-m", "controllers.cli", policy, "--connect", url, "--setpoint-alt", "2.0",
-        "--duration", f"{duration_s:g}", "--log", str(log), "--preflight-timeout", "120",
+        "--duration", f"{duration_s:g}", "--log", str(log),
         *extra,
     ]  # fmt: skip
 
 
 def run_target(
-    target: str, policy: str, duration_s: float, tol_m: float, work: Path, speed: float
+    target: str,
+    policy: str,
+    duration_s: float,
+    tol_m: float,
+    work: Path,
+    speed: float,
+    fly_args: tuple[str, ...] = (),
 ) -> HoverResult:
     work.mkdir(parents=True, exist_ok=True)
     log = work / "fly.csv"
@@ -115,7 +121,7 @@ def run_target(
             extra = ["--allow-param-write"]
         else:
             raise ValueError(f"unknown target {target!r}; one of {', '.join(TARGETS)}")
-        fly_cmd = _fly_cmd(policy, url, duration_s, log, extra)
+        fly_cmd = _fly_cmd(policy, url, duration_s, log, [*extra, *fly_args])
         if target.startswith("sitl"):
             veh_out = open(work / "vehicle.out", "w")  # noqa: SIM115
             if target == "sitl-px4":  # fly binds first, the vehicle sends to it
@@ -175,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         default=1.0,
         help="speed-up of real-time targets (ArduCopter --speedup, PX4_SIM_SPEED_FACTOR)",
     )
+    ap.add_argument("--fly-args", default="", help="more fly options, e.g. '--kp-alt 5'")
     ap.add_argument("--json", type=Path, help="write the results here")
     ap.add_argument("--keep", type=Path, help="keep each target's logs under this directory")
     args = ap.parse_args(argv)
@@ -184,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         for target in args.targets.split(","):
             try:
                 r = run_target(target, args.policy, args.duration, args.tolerance_m,
-                               base / target, args.speed)  # fmt: skip
+                               base / target, args.speed, tuple(args.fly_args.split()))  # fmt: skip
             except firmware.FirmwareMissingError as exc:
                 print(f"{target}: skipped ({exc})")
                 continue

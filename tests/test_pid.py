@@ -10,6 +10,7 @@ import pytest
 from controllers.frames import GRAVITY_MPS2, euler_to_quat, quat_to_euler, rotate_body_to_ned
 from controllers.link.estimate import Estimate
 from controllers.policies.pid import (
+    AltitudeGains,
     PidConfig,
     PidPolicy,
     accel_to_tilt,
@@ -18,11 +19,12 @@ from controllers.policies.pid import (
 )
 
 
-def est(t, alt, vz=0.0, n=0.0, e=0.0, vn=0.0, ve=0.0, yaw=0.0):
+def est(t, alt, vz=0.0, n=0.0, e=0.0, vn=0.0, ve=0.0, yaw=0.0, ad=0.0):
     q = euler_to_quat(0.0, 0.0, yaw)
     return Estimate(
         time_s=t, time_boot_ms=int(t * 1000), pos_ned_m=np.array([n, e, -alt]),
-        vel_ned_mps=np.array([vn, ve, vz]), accel_ned_mps2=np.zeros(3), quat_wxyz=np.array(q),
+        vel_ned_mps=np.array([vn, ve, vz]), accel_ned_mps2=np.array([0.0, 0.0, ad]),
+        quat_wxyz=np.array(q),
         euler_rad=np.array([0.0, 0.0, yaw]), rates_frd_radps=np.zeros(3), agl_m=alt,
         agl_from_range=True, accel_from_imu=True, landed_state=2,
     )  # fmt: skip
@@ -76,9 +78,10 @@ def test_closed_loop_on_linear_plant_reaches_and_holds():
     pol.reset(est(0.0, 0.0))
     pipe = [0.0, 0.0]
     alts = []
+    a = 0.0  # the IMU's vertical acceleration (up), as HIGHRES_IMU gives it
     for k in range(36 * 40):
         t = k * dt
-        cmd, _ = pol.step(est(t, z, vz=-vz), t)
+        cmd, _ = pol.step(est(t, z, vz=-vz, ad=-a), t)
         pipe.append(cmd.thrust_norm)
         th = pipe.pop(0)
         a = GRAVITY_MPS2 * max(0.0, th - db) / (hover - db) - GRAVITY_MPS2
@@ -90,3 +93,26 @@ def test_closed_loop_on_linear_plant_reaches_and_holds():
     tail = np.array(alts[36 * 15 :])
     assert np.sqrt(np.mean((tail - 2.0) ** 2)) < 0.01
     assert max(alts) < 2.3  # bounded overshoot
+
+
+def test_biased_autopilot_velocity_does_not_offset_the_height():
+    """The autopilot's vertical velocity 0.15 m/s off (PX4 SIH's baro-driven EKF is off by that
+    much for seconds) while the rangefinder is right: the climb rate comes from the range and
+    the IMU, so the hold stays on 2 m (with the raw velocity in the D term it sat kd/kp x 0.15
+    = 0.12 m off)."""
+    hover, db = 0.63, 0.40
+    pol = PidPolicy(PidConfig(alt_sp_m=2.0, altitude=AltitudeGains(ki=0.0)))  # no I: P+D only
+    z, vz, dt, a = 0.0, 0.0, 1 / 36, 0.0
+    pol.reset(est(0.0, 0.0))
+    alts = []
+    for k in range(36 * 30):
+        t = k * dt
+        cmd, _ = pol.step(est(t, z, vz=-vz + 0.15, ad=-a), t)
+        a = GRAVITY_MPS2 * max(0.0, cmd.thrust_norm - db) / (hover - db) - GRAVITY_MPS2
+        if z == 0.0 and a < 0.0:
+            a = 0.0  # resting on the ground
+        vz += a * dt
+        z = max(0.0, z + vz * dt)
+        alts.append(z)
+    tail = np.array(alts[36 * 15 :])
+    assert abs(float(np.mean(tail)) - 2.0) < 0.02

@@ -6,8 +6,12 @@ Vertical axis (all in physical units, then one conversion to normalised thrust):
     a_z       = kp_alt * (alt_ref - agl) + ki_alt * integral + kd_alt * (climb_ref - climb)
     thrust    = (hover_thrust + a_z * (hover_thrust - thrust_offset) / g) / (cos(roll) cos(pitch))
 
-Derivative on the measured climb rate (-vz from LOCAL_POSITION_NED), not on the differentiated
-error, so setpoint steps and rangefinder quantisation do not kick. The thrust model is linear
+Derivative on the measured climb rate, not on the differentiated error, so setpoint steps and
+rangefinder quantisation do not kick. While the height comes from the rangefinder, the climb
+rate is the rangefinder's too: a complementary filter of the range and the autopilot's velocity
+(:class:`HeightObserver`). The autopilot's own vertical velocity can disagree with
+its rangefinder by 0.1-0.2 m/s for seconds (PX4 SIH's baro-driven EKF does), and the D term
+turns such a bias into a standing height error of ``kd / kp`` times it. The thrust model is linear
 around hover: the aircraft's thrust grows from the dead band edge ``thrust_offset`` (props idle
 below it) to the hover command ``hover_thrust``, so one m/s^2 costs
 ``(hover_thrust - thrust_offset) / g`` of normalised thrust. The integrator absorbs the error of
@@ -81,6 +85,44 @@ class PidConfig:
     lateral: LateralGains = field(default_factory=LateralGains)
 
 
+class HeightObserver:
+    """Climb rate consistent with the rangefinder: the autopilot's velocity for the changes,
+    the rangefinder's height for the level.
+
+    A second-order complementary filter (bandwidth ``omega_radps``, critically damped): it
+    predicts with the *increments* of the autopilot's vertical velocity (smooth: the autopilot
+    fused IMU and GPS into it) and corrects with the height error, so a bias of that velocity
+    washes out while its detail stays, and the rangefinder's 1 cm steps are smoothed. (The raw
+    IMU would do for the prediction too, but PX4 SIH's accelerometer noise of 1.4 m/s^2 made
+    the climb rate noisier than the bias it removes.)
+    """
+
+    def __init__(self, omega_radps: float = 2.0) -> None:
+        self.k_height = 2.0 * omega_radps  # [1/s]
+        self.k_climb = omega_radps * omega_radps  # [1/s^2]
+        self.height_m: float | None = None
+        self.climb_mps = 0.0
+        self._prev_autopilot_climb = 0.0
+
+    def reset(self) -> None:
+        self.height_m = None
+
+    def update(self, height_m: float, autopilot_climb_mps: float, dt: float) -> float:
+        """One step; returns the climb rate [m/s] (the autopilot's own at the first call)."""
+        if self.height_m is None:
+            self.height_m = height_m
+            self.climb_mps = self._prev_autopilot_climb = autopilot_climb_mps
+            return self.climb_mps
+        dv = autopilot_climb_mps - self._prev_autopilot_climb
+        self._prev_autopilot_climb = autopilot_climb_mps
+        v = self.climb_mps + dv
+        h = self.height_m + dt * 0.5 * (self.climb_mps + v)
+        err = height_m - h
+        self.height_m = h + dt * self.k_height * err
+        self.climb_mps = v + dt * self.k_climb * err
+        return self.climb_mps
+
+
 def clamp(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
@@ -127,6 +169,7 @@ class PidPolicy:
         self.cfg = config or PidConfig()
         self.thrust_model = REFERENCE_THRUST
         self._hover, self._offset = self._thrust_numbers()
+        self.height_obs = HeightObserver()
         self._t_prev: float | None = None
         self.alt_ref = 0.0
         self.alt_i = 0.0
@@ -150,6 +193,7 @@ class PidPolicy:
 
     def reset(self, estimate) -> None:
         self._t_prev = None
+        self.height_obs.reset()
         self.alt_ref = estimate.agl_m
         self.alt_i = 0.0
         self.vel_i = [0.0, 0.0]
@@ -196,6 +240,10 @@ class PidPolicy:
         cfg = self.cfg
         ga = cfg.altitude
         climb = -float(est.vel_ned_mps[2])
+        if est.agl_from_range:
+            climb = self.height_obs.update(agl, climb, dt)
+        else:
+            self.height_obs.reset()
         self.alt_ref = ramp(self.alt_ref, cfg.alt_sp_m, ga.climb_rate_mps, ga.descent_rate_mps, dt)
         if self.alt_ref == cfg.alt_sp_m:
             climb_ref = 0.0
