@@ -37,12 +37,17 @@ class Target:
     alive: Callable[[], bool]
     output: Callable[[], str]
     texts: list[str] = field(default_factory=list)
+    _last_hb: float = -1e9
 
     def wait(self, mtype: str, cond=lambda m: True, timeout_s: float = 10.0):
         """The first ``mtype`` meeting ``cond`` within ``timeout_s`` (None if the process died
         or none came); every STATUSTEXT on the way is kept in ``texts``."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
+            now = time.monotonic()
+            if now - self._last_hb >= 1.0:  # a GCS heartbeat: ArduPilot sends its STATUSTEXTs
+                self._last_hb = now  # only on channels that have seen MAVLink
+                self.conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             m = self.conn.recv_match(blocking=True, timeout=0.2)
             if m is None:
                 if not self.alive():
@@ -96,7 +101,7 @@ def ardupilot(request, tmp_path):
     if request.param == "ours":
         yield from _our_vehicle("ardupilot", tmp_path)
         return
-    fw, port = start_arducopter(tmp_path, speedup=1.0)
+    fw, port = start_arducopter(tmp_path, speedup=5.0)
     conn = connect_tcp(port, fw.alive)
     try:
         yield Target("ArduCopter SITL", conn, fw.alive, fw.output)
@@ -110,6 +115,7 @@ def test_nan_in_command_params_is_never_accepted(ardupilot):
     SITL aborts ("Floating point exception"), our vehicle refuses it with DENIED and says why."""
     t = ardupilot
     t.autopilot_heartbeat()
+    _wait_armable(t)  # before that, "Arm: System not initialised" answers first
     ack = t.command(400, 1, NAN, NAN, NAN, NAN, NAN, NAN)
     time.sleep(0.5)
     assert ack is None or ack.result != mav.MAV_RESULT_ACCEPTED
@@ -124,17 +130,29 @@ def test_nan_in_command_params_is_never_accepted(ardupilot):
             assert "Floating point exception" in t.output()
 
 
+def _wait_armable(t: Target) -> None:
+    """Until the vehicle's estimator is up: ArduCopter SITL says "EKF3 IMU0 is using GPS"
+    (~40 s of sim time after boot), our vehicle's pre-arm check clears after SIM_PREARM_S."""
+    if t.name.startswith("sitl"):
+        time.sleep(2.5)
+        return
+    ok = t.wait("STATUSTEXT", lambda m: "is using GPS" in m.text, timeout_s=120.0)
+    assert ok is not None, f"{t.name} never used GPS: {t.texts[-5:]}"
+    time.sleep(2.0)
+
+
 def test_zeros_in_unused_params_reach_the_arming_checks(ardupilot):
     """The same arm with 0 in params 2-7 (what MAVProxy sends) is processed: right after boot
-    the estimator is not ready, so arming is refused with the reason in a PreArm STATUSTEXT,
-    and the autopilot lives on."""
+    the estimator is not ready, so arming is refused (FAILED) with the reason in a STATUSTEXT
+    ("Arm: ..." / "PreArm: ..."), and the autopilot lives on."""
     t = ardupilot
     t.autopilot_heartbeat()
     ack = t.command(400, 1, 0, 0, 0, 0, 0, 0)
     assert ack is not None, f"{t.name}: no COMMAND_ACK\n{t.output()[-2000:]}"
     assert ack.result == mav.MAV_RESULT_FAILED
-    t.wait("STATUSTEXT", lambda m: m.text.startswith("PreArm"), 3.0)
-    assert any(x.startswith("PreArm") for x in t.texts), t.texts
+    # ArduCopter says "Arm: System not initialised" first, then "PreArm: ..." reasons
+    t.wait("STATUSTEXT", lambda m: m.text.startswith(("PreArm", "Arm:")), 3.0)
+    assert any(x.startswith(("PreArm", "Arm:")) for x in t.texts), t.texts
     assert t.alive()
 
 
@@ -208,11 +226,28 @@ def px4(request, tmp_path):
 
 
 def test_offboard_without_a_setpoint_stream_is_refused(px4):
-    """PX4 refuses OFFBOARD until setpoints flow (COM_OF_LOSS_T); so does our PX4 flavour."""
+    """Armed (in HOLD), a switch to OFFBOARD with no setpoint stream is refused: the vehicle
+    stays out of OFFBOARD and the last COMMAND_ACK is not ACCEPTED (real PX4 answers
+    TEMPORARILY_REJECTED). fly's order: arm, stream setpoints, then OFFBOARD. (Disarmed, this
+    PX4 accepts OFFBOARD and refuses the arm instead; our vehicle refuses the switch.)"""
     t = px4
     t.autopilot_heartbeat()
-    ack = t.command(176, 1, 6, 0, 0, 0, 0, 0)
-    assert ack is not None, f"{t.name}: no COMMAND_ACK\n{t.output()[-2000:]}"
-    assert ack.result != mav.MAV_RESULT_ACCEPTED
+    deadline = time.monotonic() + 30.0  # real PX4 is armable ~6 s after boot
+    while True:
+        ack = t.command(400, 1, 0, 0, 0, 0, 0, 0)
+        if ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED:
+            break
+        assert time.monotonic() < deadline, f"{t.name} never armed: {t.texts[-5:]}"
+        time.sleep(1.0)
+    t.conn.mav.command_long_send(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0)
+    acks = []
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        m = t.wait("COMMAND_ACK", lambda m: m.command == 176, timeout_s=end - time.monotonic())
+        if m is not None:
+            acks.append(m.result)
+    assert acks and acks[-1] != mav.MAV_RESULT_ACCEPTED, acks
     hb = t.autopilot_heartbeat()
     assert (hb.custom_mode >> 16) & 0xFF != 6  # not OFFBOARD
+    assert hb.base_mode & 128  # still armed, in its own mode
+    t.command(400, 0, 0, 0, 0, 0, 0, 0)  # disarm on the ground
