@@ -48,6 +48,7 @@ class HoverResult:
     window_s: float  # length of the judged window after settling (at most 60 s)
     rmse_m: float
     max_err_m: float
+    steady_max_err_m: float  # worst from 5 s after settling to the window's end
     wall_s: float
     held: bool  # settled, a full 60 s window, every sample within tolerance, fly exit 0
     note: str = ""
@@ -55,12 +56,14 @@ class HoverResult:
 
 def hover_stats(
     rows: list[dict], setpoint_m: float, tol_m: float, window_s: float = 60.0
-) -> tuple[float, float, float, float, float]:
-    """(control_s, settle_s, window_s, rmse_m, max_err_m) of fly's log rows while flying."""
+) -> tuple[float, float, float, float, float, float]:
+    """(control_s, settle_s, window_s, rmse_m, max_err_m, steady_max_err_m) of fly's log rows
+    while flying; the settling moment is the band's edge, so ``steady_max_err_m`` leaves out
+    the first 5 s after it."""
     fly = [(float(r["t_s"]), float(r["agl_m"])) for r in rows if r["phase"] == "flying"]
     nan = math.nan
     if not fly:
-        return 0.0, nan, 0.0, nan, nan
+        return 0.0, nan, 0.0, nan, nan, nan
     t0, t_end = fly[0][0], fly[-1][0]
     settle_at = None
     for t, alt in reversed(fly):  # the last sample outside the band ends the settling
@@ -68,11 +71,14 @@ def hover_stats(
             break
         settle_at = t
     if settle_at is None:
-        return t_end - t0, nan, 0.0, nan, nan
-    win = [alt - setpoint_m for t, alt in fly if settle_at <= t < settle_at + window_s]
+        return t_end - t0, nan, 0.0, nan, nan, nan
+    end = settle_at + window_s
+    win = [alt - setpoint_m for t, alt in fly if settle_at <= t < end]
+    steady = [abs(alt - setpoint_m) for t, alt in fly if settle_at + 5.0 <= t < end]
     rmse = math.sqrt(sum(e * e for e in win) / len(win))
     span = min(window_s, t_end - settle_at)
-    return t_end - t0, settle_at - t0, span, rmse, max(abs(e) for e in win)
+    worst = max(abs(e) for e in win)
+    return t_end - t0, settle_at - t0, span, rmse, worst, max(steady, default=nan)
 
 
 def _fly_cmd(policy: str, url: str, duration_s: float, log: Path, extra: list[str]) -> list[str]:
@@ -159,10 +165,10 @@ def run_target(
     if log.is_file():
         with open(log, newline="") as f:
             rows = list(csv.DictReader(f))
-    control_s, settle_s, window_s, rmse, max_err = hover_stats(rows, 2.0, tol_m)
+    control_s, settle_s, window_s, rmse, max_err, steady = hover_stats(rows, 2.0, tol_m)
     held = code == 0 and not math.isnan(settle_s) and window_s >= 60.0 - 0.5 and max_err <= tol_m
     return HoverResult(
-        target, policy, code, alive, control_s, settle_s, window_s, rmse, max_err,
+        target, policy, code, alive, control_s, settle_s, window_s, rmse, max_err, steady,
         time.monotonic() - t_wall, held, note,
     )  # fmt: skip
 
@@ -200,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{r.target:15s} {r.policy}: exit {r.fly_exit}, vehicle "
                 f"{'alive' if r.firmware_alive else 'DEAD'}, settled after {r.settle_s:.1f} s, "
                 f"RMSE {r.rmse_m:.3f} m, worst {r.max_err_m:.3f} m over {r.window_s:.0f} s "
+                f"({r.steady_max_err_m:.3f} m from 5 s on) "
                 f"-> {'HELD' if r.held else 'NOT HELD'} ({r.wall_s:.0f} s wall) {r.note}",
                 flush=True,
             )

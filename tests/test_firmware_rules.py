@@ -95,6 +95,14 @@ def _our_vehicle(flavor: str, tmp_path: Path):
         log.close()
 
 
+def _firmware_target(name: str, fw, conn):
+    try:
+        yield Target(name, conn, fw.alive, fw.output)
+    finally:
+        conn.close()
+        fw.stop()
+
+
 @pytest.fixture(params=["ours", pytest.param("arducopter", marks=pytest.mark.firmware)])
 def ardupilot(request, tmp_path):
     """An ArduCopter-flavoured target: our vehicle, or real ArduCopter SITL."""
@@ -102,12 +110,7 @@ def ardupilot(request, tmp_path):
         yield from _our_vehicle("ardupilot", tmp_path)
         return
     fw, port = start_arducopter(tmp_path, speedup=5.0)
-    conn = connect_tcp(port, fw.alive)
-    try:
-        yield Target("ArduCopter SITL", conn, fw.alive, fw.output)
-    finally:
-        conn.close()
-        fw.stop()
+    yield from _firmware_target("ArduCopter SITL", fw, connect_tcp(port, fw.alive))
 
 
 def test_nan_in_command_params_is_never_accepted(ardupilot):
@@ -218,11 +221,7 @@ def px4(request, tmp_path):
         return
     fw = start_px4_sih(tmp_path)
     conn = mavutil.mavlink_connection("udpin:127.0.0.1:14540", source_system=255)
-    try:
-        yield Target("PX4 SITL (SIH)", conn, fw.alive, fw.output)
-    finally:
-        conn.close()
-        fw.stop()
+    yield from _firmware_target("PX4 SITL (SIH)", fw, conn)
 
 
 def test_offboard_without_a_setpoint_stream_is_refused(px4):

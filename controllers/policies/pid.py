@@ -91,13 +91,14 @@ class HeightObserver:
 
     A second-order complementary filter (bandwidth ``omega_radps``, critically damped): it
     predicts with the *increments* of the autopilot's vertical velocity (smooth: the autopilot
-    fused IMU and GPS into it) and corrects with the height error, so a bias of that velocity
-    washes out while its detail stays, and the rangefinder's 1 cm steps are smoothed. (The raw
-    IMU would do for the prediction too, but PX4 SIH's accelerometer noise of 1.4 m/s^2 made
-    the climb rate noisier than the bias it removes.)
+    fused IMU and GPS into it) and corrects with the height error, so that velocity's errors
+    below the bandwidth wash out while its detail above stays, and the rangefinder's 1 cm steps
+    are smoothed. PX4 SIH's EKF velocity errs at 0.1-0.4 Hz: at 2 rad/s its height error still
+    reached 0.16 m, at 6 rad/s 0.05 m. (The raw IMU would do for the prediction too, but SIH's
+    accelerometer noise of 1.4 m/s^2 made the climb rate noisier than the bias it removes.)
     """
 
-    def __init__(self, omega_radps: float = 2.0) -> None:
+    def __init__(self, omega_radps: float = 6.0) -> None:
         self.k_height = 2.0 * omega_radps  # [1/s]
         self.k_climb = omega_radps * omega_radps  # [1/s^2]
         self.height_m: float | None = None
