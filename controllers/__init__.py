@@ -11,3 +11,10 @@ This package runs on a companion computer next to a real autopilot, so it never 
 - :mod:`controllers.log` — the per-step CSV controller log.
 - :mod:`controllers.cli` — the ``fly`` console script.
 """
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("smp-sitl")  # the one number, pyproject.toml's
+except PackageNotFoundError:  # a source tree run without installing
+    __version__ = "0+unknown"

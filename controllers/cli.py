@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from . import __version__
 from .link.safety import SafetyLimits
 from .link.session import EXIT_FAILED, EXIT_USAGE, SessionConfig, run_session
 from .link.signing import SigningKeyError, load_signing_key
@@ -196,6 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
         "Example: fly pid --connect udpin://0.0.0.0:14540 --setpoint-alt 2 --duration 60 "
         "--log pid.csv",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="policy", metavar="POLICY", required=True)
     common = common_parser()
     for name, entry in registry().items():

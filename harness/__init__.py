@@ -9,4 +9,9 @@ Data flows one way through the sub-packages, and imports follow it:
 ``harness`` never imports ``controllers``; the controller process never imports ``harness``.
 """
 
-__version__ = "0.1.0"
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("smp-sitl")  # the one number, pyproject.toml's
+except PackageNotFoundError:  # a source tree run without installing
+    __version__ = "0+unknown"

@@ -11,6 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from harness import __version__
 from harness.runner.cli import add_run_parser
 from harness.study import add_sweep_parser
 
@@ -268,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sitl", description="smp-sitl: JSBSim quadrotor SITL speaking PX4 MAVLink"
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     add_vehicle_parser(sub)
     add_run_parser(sub)
