@@ -28,7 +28,7 @@ from typing import TextIO
 import numpy as np
 
 from harness.autopilot.commander import Commander
-from harness.autopilot.conventions import conventions_for
+from harness.autopilot.dialects import conventions_for
 from harness.autopilot.params import ParameterTable
 from harness.clock import ClockConfig, ClockMode, LockstepStart, SimClock
 from harness.dynamics.crash import CrashDetector

@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass, field
 
 from harness.autopilot.control import PositionController
-from harness.autopilot.conventions import AutopilotConventions, Px4Conventions
+from harness.autopilot.conventions import AutopilotConventions
 from harness.autopilot.modes import MANUAL_MODES, MODE_NAMES, FlightMode
 from harness.autopilot.params import (
     OBL_ACT_DISARM,
@@ -36,6 +36,7 @@ from harness.autopilot.params import (
     OBL_ACT_TERMINATE,
     ParameterTable,
 )
+from harness.autopilot.px4 import Px4Conventions
 from harness.dynamics.frames import euler_from_quat
 from harness.dynamics.state import (
     IDLE_COMMAND,

@@ -6,18 +6,18 @@ dialect-specific: HEARTBEAT identity and mode encoding, how DO_SET_MODE / SET_MO
 mode flies SET_ATTITUDE_TARGET and how its thrust is interpreted, pre-arm checks, failure results,
 default streams and the parameter wire encoding. Flight physics and the internal modes
 (:class:`~harness.autopilot.modes.FlightMode`) are shared. A third autopilot is one new subclass
-plus an entry in :data:`CONVENTIONS`.
+plus an entry in :func:`harness.autopilot.dialects.conventions_for`.
 
-The PX4 conventions here reproduce the behaviour the vehicle had before the split, unchanged;
-ArduCopter's live in :mod:`harness.autopilot.ardupilot`.
+This module is the interface and the data both dialects read (MAV_MODE_FLAG bits, PX4's
+base_mode table); it imports no dialect. PX4's conventions live in :mod:`harness.autopilot.px4`,
+ArduCopter's in :mod:`harness.autopilot.ardupilot`; the commander depends on this interface only.
 """
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, ClassVar
 
-from harness.autopilot.modes import MODE_NAMES, FlightMode, custom_mode, from_px4
+from harness.autopilot.modes import MODE_NAMES, FlightMode
 from harness.autopilot.params import ParamSpec
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -143,36 +143,3 @@ class AutopilotConventions:
     ) -> tuple[FlightMode, int | None] | None:
         """A mode to switch to because the ground station was lost, or None."""
         return None
-
-
-class Px4Conventions(AutopilotConventions):
-    name = "PX4"
-    mav_autopilot = MAV_AUTOPILOT_PX4
-
-    def custom_mode(self, mode: FlightMode, number: int | None) -> int:
-        return custom_mode(mode)
-
-    def mode_from_do_set_mode(self, p: list[float]) -> tuple[FlightMode | None, int | None, str]:
-        main = int(p[1]) if math.isfinite(p[1]) else 0
-        sub = int(p[2]) if math.isfinite(p[2]) else 0
-        return from_px4(main, sub), None, f"{main}/{sub}"
-
-    def mode_from_set_mode(
-        self, base_mode: int, custom: int
-    ) -> tuple[FlightMode | None, int | None, str]:
-        main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
-        return from_px4(main, sub), None, f"{main}/{sub}"
-
-
-def conventions_for(flavor: str) -> AutopilotConventions:
-    """``"px4"`` or ``"ardupilot"`` -> a fresh conventions object."""
-    from harness.autopilot.ardupilot import ArduCopterConventions
-
-    table = {"px4": Px4Conventions, "ardupilot": ArduCopterConventions}
-    try:
-        return table[flavor]()
-    except KeyError:
-        raise ValueError(f"unknown autopilot flavor {flavor!r}; choose px4 or ardupilot") from None
-
-
-FLAVORS = ("px4", "ardupilot")

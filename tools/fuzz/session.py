@@ -181,7 +181,7 @@ class _VehicleLink:
 def _focus(flavor: str) -> tuple[list[int], dict[str, list]]:
     """The message ids the vehicle's server handles and the parameter names it has."""
     from harness.autopilot.commander import Commander
-    from harness.autopilot.conventions import conventions_for
+    from harness.autopilot.dialects import conventions_for
     from harness.autopilot.params import ParameterTable
     from harness.mavlink.server import VehicleServer
 
