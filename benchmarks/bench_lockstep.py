@@ -69,13 +69,13 @@ def lockstep_loop(sim_seconds: float, spin_s: float = 0.002) -> tuple[float, int
 
     The controller is what ``fly`` does on its receive path, minus the policy: non-blocking
     receive with a ``spin_s`` busy-poll (sched_yield) before blocking in select, whole datagrams
-    through :class:`controllers.link.datagram.DatagramParser` (frames framed and CRC-checked,
+    through :class:`link_protocol.datagram.DatagramParser` (frames framed and CRC-checked,
     only LOCAL_POSITION_NED decoded), and the SET_ATTITUDE_TARGET answer framed by the vehicle's
     own :class:`harness.mavlink.wire.Framer` (bytes identical to pymavlink's packer).
     """
-    from controllers.link.datagram import DatagramParser
     from harness.mavlink.wire import Framer, message_type
     from harness.runner.launcher import free_udp_port
+    from link_protocol.datagram import DatagramParser
 
     port = free_udp_port()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -13,10 +13,11 @@ from __future__ import annotations
 import argparse
 import sys
 
+from link_protocol.signing_keys import SigningKeyError, load_signing_key
+
 from . import __version__
 from .link.safety import SafetyLimits
 from .link.session import EXIT_FAILED, EXIT_USAGE, SessionConfig, run_session
-from .link.signing import SigningKeyError, load_signing_key
 from .link.urls import DEFAULT_URL, UrlError, parse_url
 from .policies import registry
 from .vision.options import add_state_source_arguments, build_state_source

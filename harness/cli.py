@@ -171,10 +171,10 @@ def vehicle_command(args: argparse.Namespace) -> int:
     from harness.clock import ClockConfig, ClockMode, LockstepStart
     from harness.dynamics.fdm import FdmConfig
     from harness.events.engine import EventEngine
-    from harness.mavlink.signing import read_signing_key
     from harness.scenario import ScenarioError, load_scenario
     from harness.sensors import SensorSuiteConfig
     from harness.vehicle import ARDUPILOT_SITL_LINKS, PX4_SITL_LINKS, VehicleConfig, main_loop
+    from link_protocol.signing_keys import read_signing_key
 
     events = ()
     if args.scenario is not None:

@@ -29,9 +29,9 @@ from controllers.link.commands import CommandManager, CommandState
 from controllers.link.flavor import CommandSpec, Px4Flavor, px4_custom_mode
 from controllers.link.safety import SafetyLimits
 from controllers.link.session import Session, SessionConfig, run_session
-from controllers.link.signing import SigningKeyError, parse_signing_key
 from controllers.link.urls import UrlError, parse_url
 from controllers.policies.pid import PidConfig, PidPolicy
+from link_protocol.signing_keys import SigningKeyError, parse_signing_key
 
 ml = mavutil.mavlink
 REPO = Path(__file__).resolve().parents[1]

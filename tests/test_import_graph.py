@@ -26,11 +26,7 @@ MAY_IMPORT: dict[str, set[str]] = {
 }
 
 #: declared entry points (importer module, imported module) that cross the rule above
-ALLOWED_CROSSINGS: set[tuple[str, str]] = {
-    # the shared datagram codec, until it moves to link_protocol
-    ("harness.mavlink.wire", "controllers.link.datagram"),
-    ("harness.mavlink.server", "controllers.link.datagram"),
-}
+ALLOWED_CROSSINGS: set[tuple[str, str]] = set()
 
 
 def _modules() -> dict[str, Path]:

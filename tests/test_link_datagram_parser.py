@@ -8,7 +8,7 @@ import random
 os.environ.setdefault("MAVLINK20", "1")
 
 from controllers.link.connection import mavlink
-from controllers.link.datagram import DatagramParser, LightMessage
+from link_protocol.datagram import DatagramParser, LightMessage
 
 
 def _mav(system: int = 1, component: int = 1):

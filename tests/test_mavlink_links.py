@@ -14,9 +14,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from harness.mavlink.links import TcpInLink, TcpOutLink, UdpInLink, UdpOutLink
 from harness.mavlink.server import VehicleServer
-from harness.mavlink.signing import SigningKeyError, load_signing_key, parse_signing_key
 from harness.mavlink.urls import DEFAULT_LINK_URLS, LinkUrlError, open_link, parse_url
 from harness.mavlink.wire import Framer, Signing, message_type, signing_timestamp_now
+from link_protocol.signing_keys import SigningKeyError, load_signing_key, parse_signing_key
 
 NAN = math.nan
 

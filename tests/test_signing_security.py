@@ -457,7 +457,7 @@ def test_signing_timestamps_follow_the_wall_clock_in_an_accelerated_run(key_file
 
 # ------------------------------------------------------------------ 17.4: the rule and its cost
 def test_timestamp_is_max_of_last_plus_one_and_wall_clock():
-    from controllers.link.datagram import Signing
+    from link_protocol.datagram import Signing
 
     now = [1000]
     s = Signing(KEY, clock=lambda: now[0])
@@ -476,8 +476,8 @@ def test_timestamp_is_max_of_last_plus_one_and_wall_clock():
 def test_signing_cost_per_packet_is_microseconds():
     """The lockstep hot path signs every frame: the timestamp costs a clock read, and a signed
     frame (timestamp + SHA-256) stays in the microseconds (best of 5, a loaded machine)."""
-    from controllers.link.datagram import Signing
     from harness.mavlink.wire import Framer, message_type
+    from link_protocol.datagram import Signing
 
     s = Signing(KEY)
     n = 20_000
@@ -497,7 +497,7 @@ def test_signed_setpoint_framer_sends_pymavlink_bytes():
     from pymavlink import mavutil
 
     from controllers.link.connection import SetpointFramer
-    from controllers.link.datagram import Signing
+    from link_protocol.datagram import Signing
 
     class Sink:
         def __init__(self) -> None:

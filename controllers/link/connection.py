@@ -12,7 +12,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink import mavutil
 
-from .datagram import UNSIGNED_ALLOWED, Signing, crc16
+from link_protocol.datagram import UNSIGNED_ALLOWED, Signing, crc16
+
 from .urls import LinkUrl, parse_url
 
 mavlink = mavutil.mavlink
@@ -46,7 +47,7 @@ def open_connection(
 
     With ``signing_key`` every outgoing message is signed (MAVLink 2 signing, timestamps from the
     wall clock as the signing spec requires) and only verified incoming messages are accepted
-    (plus RADIO_STATUS): ``conn.mav.signing`` is a :class:`~controllers.link.datagram.Signing`.
+    (plus RADIO_STATUS): ``conn.mav.signing`` is a :class:`~link_protocol.datagram.Signing`.
     """
     link = url if isinstance(url, LinkUrl) else parse_url(url)
     kwargs = {"source_system": source_system, "source_component": source_component}
@@ -81,7 +82,7 @@ def open_connection(
 class SetpointFramer:
     """SET_ATTITUDE_TARGET framed straight from its fields: the bytes, sequence numbers and
     counters of pymavlink's ``set_attitude_target_send`` without building a message object
-    (~3x cheaper). Signed with the link's :class:`~controllers.link.datagram.Signing` (what
+    (~3x cheaper). Signed with the link's :class:`~link_protocol.datagram.Signing` (what
     :func:`open_connection` installs: timestamps ``max(last + 1, now)``) when it has one; links
     signed otherwise or with a send callback use pymavlink itself.
     """

@@ -40,6 +40,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
+from link_protocol.datagram import DatagramParser
+
 from ..frames import euler_to_quat
 from ..log import CsvLog
 from ..policies.base import AttitudeThrust, Policy
@@ -52,7 +54,6 @@ from .connection import (
     mavlink,
     open_connection,
 )
-from .datagram import DatagramParser
 from .estimate import Estimate, EstimateBuilder
 from .flavor import AutopilotFlavor, CommandSpec, UnsupportedAutopilotError, flavor_for, interval_us
 from .safety import SafetyLimits, SafetyMonitor, prearm_ok

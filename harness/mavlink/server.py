@@ -25,7 +25,7 @@ answered for a vehicle that stores no mission. Every refusal is counted in :attr
 Signing (``signing_key``, 32 bytes): everything we send is signed; like PX4 and ArduPilot, every
 unsigned or badly signed incoming message is refused (counted) except RADIO_STATUS. Telemetry still
 goes out to the configured peers, signed, so a GCS without the key sees the vehicle but cannot
-command it (or read parameters). One :class:`~controllers.link.datagram.Signing` serves the framer
+command it (or read parameters). One :class:`~link_protocol.datagram.Signing` serves the framer
 and every link's parser: one replay state for the vehicle, so a signed packet is accepted once,
 whichever link it arrives on (replayed or late copies count as bad signatures).
 
@@ -49,7 +49,6 @@ from collections.abc import Iterable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from controllers.link.datagram import UNSIGNED_ALLOWED, DatagramParser, Signing
 from harness.autopilot.commander import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -70,6 +69,7 @@ from harness.mavlink.telemetry import StreamScheduler, TelemetryEncoder
 from harness.mavlink.urls import DEFAULT_LINK_URLS, open_link
 from harness.mavlink.wire import Framer
 from harness.sensors.readings import SensorReadings
+from link_protocol.datagram import UNSIGNED_ALLOWED, DatagramParser, Signing
 
 log = logging.getLogger(__name__)
 

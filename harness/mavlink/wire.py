@@ -4,7 +4,7 @@ pymavlink's ``MAVLink_message.pack`` builds a header object, a bytearray and a P
 per message. For the telemetry hot path we build the frame directly: the payload comes from the
 message class's own ``struct.Struct`` (wire order, arrays flattened), the CRC from pymavlink's
 ``x25crc`` (which uses ``fastcrc`` when installed), and signing is the endpoint's
-:class:`~controllers.link.datagram.Signing` (pymavlink's ``sign_packet`` layout: link id, 48-bit
+:class:`~link_protocol.datagram.Signing` (pymavlink's ``sign_packet`` layout: link id, 48-bit
 timestamp in 10 us units since 2015-01-01, first 6 bytes of SHA-256(key + frame); the timestamp
 ``max(last + 1, now)``). Tests check the bytes against pymavlink's own packer.
 """
@@ -15,11 +15,10 @@ import struct
 
 from pymavlink.dialects.v20 import common as mavlink
 
-# One CRC, one datagram decoder and one signing state for both ends of the link: protocol-only
-# code in controllers.link.datagram (the only harness -> controllers import, see
-# docs/architecture.md).
-from controllers.link.datagram import Signing, signing_timestamp_now  # noqa: F401 - re-export
-from controllers.link.datagram import crc16 as _crc
+# One CRC, one datagram decoder and one signing state for both ends of the link (link_protocol,
+# shared with the controller; see docs/architecture.md).
+from link_protocol.datagram import Signing, signing_timestamp_now  # noqa: F401 - re-export
+from link_protocol.datagram import crc16 as _crc
 
 _HDR = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid lo16, hi8
 _CRC = struct.Struct("<H")

@@ -21,7 +21,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as dialect
 
-from controllers.link.datagram import crc16
+from link_protocol.datagram import crc16
 
 #: every message of the common and ardupilotmega dialects (ardupilotmega includes common)
 ALL_MESSAGE_IDS: tuple[int, ...] = tuple(sorted(dialect.mavlink_map))

@@ -8,6 +8,7 @@ that says what was found and what is expected.
 from __future__ import annotations
 
 import binascii
+import hashlib
 from pathlib import Path
 
 KEY_LEN = 32
@@ -40,6 +41,17 @@ def load_signing_key(path: str | Path) -> bytes:
     p = Path(path)
     try:
         data = p.read_bytes()
+    except FileNotFoundError:
+        raise SigningKeyError(f"signing key file {str(p)!r} not found") from None
     except OSError as exc:
         raise SigningKeyError(f"signing key {p}: cannot read ({exc.strerror or exc})") from None
     return parse_signing_key(data, source=str(p))
+
+
+#: The name ``sitl vehicle`` uses.
+read_signing_key = load_signing_key
+
+
+def key_from_passphrase(passphrase: str) -> bytes:
+    """MAVProxy's ``signing setup <passphrase>`` key: SHA-256 of the passphrase."""
+    return hashlib.sha256(passphrase.encode("utf-8")).digest()

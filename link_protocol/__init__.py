@@ -1,0 +1,8 @@
+"""What both ends of the MAVLink link share: the vehicle (``harness``) and the controller
+(``fly``, ``controllers``) import it; it imports neither.
+
+- :mod:`link_protocol.datagram`: MAVLink CRC, the whole-datagram decoder, the signing state
+- :mod:`link_protocol.signing_keys`: signing key files (32 raw bytes or 64 hex characters)
+- :mod:`link_protocol.modes`: PX4 and ArduCopter mode numbers as they go on the wire
+- :mod:`link_protocol.camera_wire`: the simulator's camera frame datagrams
+"""
