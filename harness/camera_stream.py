@@ -11,29 +11,14 @@ knows not to wait for it (a SITL convenience: a real camera just skips). Every p
 the next one will be delivered (``next_deliver_ms``), which makes the receiver lockstep-safe: it
 blocks for a packet exactly when one is due, and never otherwise.
 
-Wire format (one frame = one or more UDP datagrams, little endian)::
-
-    datagram := header payload_chunk
-    header   := "SMPF" u8 version(=1) u8 kind(0 frame, 1 drop notice) u16 reserved
-                u32 seq u16 chunk_index u16 chunk_count                     (16 bytes)
-    message  := concatenation of the chunks of one seq, in index order
-              = u32 meta_len, meta (UTF-8 JSON), image bytes
-
-``meta``: ``seq``, ``capture_s`` / ``capture_ms``, ``deliver_s`` / ``deliver_ms``,
-``next_deliver_ms``, ``encoding`` (raw: height x width uint8 row-major | jpeg | png), ``width``,
-``height``, ``camera`` (``K`` = fx, fy, cx, cy; ``dist``; ``R_body_cam`` row-major; mount offset),
-``layout`` (file name of the marker field), and ``truth`` (if ``truth_in_stream``): the true CG
-position in the marker frame ``pos_m``, ``agl_m``, ``quat_wxyz``, ``vel_ned_mps`` at capture.
-``_ms`` values use the telemetry's rounding (``int(t * 1000 + 0.5)``).
+The wire format (header, chunks, ``meta``) is :mod:`link_protocol.camera_wire`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import socket
-import struct
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -45,30 +30,10 @@ import numpy as np
 from harness.dynamics.state import VehicleState
 from harness.sensors.camera import CameraConfig, CameraRenderer
 from harness.vehicle import SimulatedVehicle, VehiclePlugin
+from link_protocol.camera_wire import KIND_DROP, KIND_FRAME, pack_message, to_ms
 
-MAGIC = b"SMPF"
-VERSION = 1
-KIND_FRAME, KIND_DROP = 0, 1
-HEADER = struct.Struct("<4sBBHIHH")
-MAX_CHUNK = 60000
 #: Spawn key of the camera's Generator under the run's seed (independent of the vehicle's own).
 CAMERA_SPAWN_KEY = (0xCA3E,)
-
-
-def to_ms(t_s: float) -> int:
-    return int(t_s * 1000.0 + 0.5)
-
-
-def pack_message(kind: int, seq: int, meta: dict, image: bytes = b"") -> list[bytes]:
-    """Datagrams of one message (see the module docstring)."""
-    meta_b = json.dumps(meta, separators=(",", ":")).encode()
-    body = struct.pack("<I", len(meta_b)) + meta_b + image
-    n = max(1, math.ceil(len(body) / MAX_CHUNK))
-    return [
-        HEADER.pack(MAGIC, VERSION, kind, 0, seq & 0xFFFFFFFF, i, n)
-        + body[i * MAX_CHUNK : (i + 1) * MAX_CHUNK]
-        for i in range(n)
-    ]
 
 
 def encode_image(img: np.ndarray, encoding: str, jpeg_quality: int = 90) -> bytes:

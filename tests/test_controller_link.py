@@ -26,11 +26,12 @@ import itertools
 from pymavlink import mavutil
 
 from controllers.link.commands import CommandManager, CommandState
-from controllers.link.flavor import CommandSpec, Px4Flavor, px4_custom_mode
+from controllers.link.flavor import CommandSpec, Px4Flavor
 from controllers.link.safety import SafetyLimits
 from controllers.link.session import Session, SessionConfig, run_session
 from controllers.link.urls import UrlError, parse_url
 from controllers.policies.pid import PidConfig, PidPolicy
+from link_protocol.modes import px4_custom_mode
 from link_protocol.signing_keys import SigningKeyError, parse_signing_key
 
 ml = mavutil.mavlink

@@ -10,6 +10,17 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+from link_protocol.modes import (
+    AC_GUIDED_NOGPS,
+    AC_LAND,
+    ARDUCOPTER_MODE_NAMES,
+    PX4_AUTO_SUB_NAMES,
+    PX4_MAIN_NAMES,
+    Px4AutoSubMode,
+    Px4MainMode,
+    split_px4_custom_mode,
+)
+
 from ..policies.base import ThrustModel
 from .connection import mavlink
 from .params import ParamReader
@@ -211,33 +222,11 @@ class AutopilotFlavor(ABC):
 
 
 # PX4: custom_mode = main_mode << 16 | sub_mode << 24
-PX4_MAIN = {
-    1: "MANUAL",
-    2: "ALTCTL",
-    3: "POSCTL",
-    4: "AUTO",
-    5: "ACRO",
-    6: "OFFBOARD",
-    7: "STABILIZED",
-    8: "RATTITUDE",
-}
-PX4_AUTO_SUB = {
-    1: "READY",
-    2: "TAKEOFF",
-    3: "LOITER",
-    4: "MISSION",
-    5: "RTL",
-    6: "LAND",
-    8: "FOLLOW_TARGET",
-    9: "PRECLAND",
-}
-PX4_MAIN_OFFBOARD = 6
-PX4_MAIN_AUTO = 4
-PX4_SUB_LAND = 6
-
-
-def px4_custom_mode(main: int, sub: int = 0) -> int:
-    return (main << 16) | (sub << 24)
+PX4_MAIN = PX4_MAIN_NAMES
+PX4_AUTO_SUB = PX4_AUTO_SUB_NAMES
+PX4_MAIN_OFFBOARD = int(Px4MainMode.OFFBOARD)
+PX4_MAIN_AUTO = int(Px4MainMode.AUTO)
+PX4_SUB_LAND = int(Px4AutoSubMode.LAND)
 
 
 class Px4Flavor(AutopilotFlavor):
@@ -267,8 +256,7 @@ class Px4Flavor(AutopilotFlavor):
         ]
 
     def mode_name(self, custom_mode: int) -> str:
-        main = (custom_mode >> 16) & 0xFF
-        sub = (custom_mode >> 24) & 0xFF
+        main, sub = split_px4_custom_mode(custom_mode)
         name = PX4_MAIN.get(main, f"MAIN{main}")
         if main == PX4_MAIN_AUTO:
             return f"AUTO.{PX4_AUTO_SUB.get(sub, f'SUB{sub}')}"
@@ -278,21 +266,12 @@ class Px4Flavor(AutopilotFlavor):
         return (custom_mode >> 16) & 0xFF == PX4_MAIN_OFFBOARD
 
     def is_landing_mode(self, custom_mode: int) -> bool:
-        main = (custom_mode >> 16) & 0xFF
-        sub = (custom_mode >> 24) & 0xFF
+        main, sub = split_px4_custom_mode(custom_mode)
         return main == PX4_MAIN_AUTO and sub == PX4_SUB_LAND
 
 
 # ArduCopter: custom_mode is the mode number (pymavlink mode_mapping_acm, as MAVProxy shows it)
-ARDUCOPTER_MODES = {
-    0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
-    7: "CIRCLE", 9: "LAND", 11: "DRIFT", 13: "SPORT", 14: "FLIP", 15: "AUTOTUNE", 16: "POSHOLD",
-    17: "BRAKE", 18: "THROW", 19: "AVOID_ADSB", 20: "GUIDED_NOGPS", 21: "SMART_RTL",
-    22: "FLOWHOLD", 23: "FOLLOW", 24: "ZIGZAG", 25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL",
-    28: "TURTLE",
-}  # fmt: skip
-AC_GUIDED_NOGPS = 20
-AC_LAND = 9
+ARDUCOPTER_MODES = ARDUCOPTER_MODE_NAMES
 #: GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET.thrust is thrust; clear = climb-rate demand.
 GUID_OPTIONS_THRUST_AS_THRUST = 1 << 3
 

@@ -25,7 +25,6 @@ import contextlib
 import json
 import select
 import socket
-import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -34,11 +33,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..link.urls import UrlError, parse_url
+from link_protocol.camera_wire import HEADER, KIND_DROP, MAGIC, VERSION, unpack_body
 
-MAGIC = b"SMPF"
-HEADER = struct.Struct("<4sBBHIHH")
-KIND_FRAME, KIND_DROP = 0, 1
+from ..link.urls import UrlError, parse_url
 
 #: Body FRD columns of the camera axes of a downward camera, image top = nose.
 R_BODY_CAM_DOWN = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
@@ -149,7 +146,7 @@ class SimStreamSource:
             self.stats.bad_datagrams += 1
             return
         magic, version, kind, _, seq, idx, count = HEADER.unpack_from(data)
-        if magic != MAGIC or version != 1 or count == 0 or idx >= count:
+        if magic != MAGIC or version != VERSION or count == 0 or idx >= count:
             self.stats.bad_datagrams += 1
             return
         parts = self._partial.get(seq)
@@ -163,13 +160,11 @@ class SimStreamSource:
             del self._partial[old]
             self.stats.incomplete += 1
         body = b"".join(parts)
-        (meta_len,) = struct.unpack_from("<I", body)
-        meta = json.loads(body[4 : 4 + meta_len])
+        meta, payload = unpack_body(body)
         self._next_ms = int(meta["next_deliver_ms"])
         if kind == KIND_DROP:
             self.stats.drops += 1
             return
-        payload = body[4 + meta_len :]
         enc, w, h = meta["encoding"], int(meta["width"]), int(meta["height"])
         if enc == "raw":
             img = np.frombuffer(payload, np.uint8).reshape(h, w)

@@ -51,6 +51,7 @@ from harness.autopilot.conventions import (
 from harness.autopilot.modes import FlightMode
 from harness.autopilot.params import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, ParamSpec
 from harness.dynamics.state import IDLE_COMMAND, AttitudeMode, InnerLoopCommand, YawMode
+from link_protocol.modes import ARDUCOPTER_MODE_NAMES
 
 if TYPE_CHECKING:  # pragma: no cover
     from harness.autopilot.commander import Commander
@@ -75,13 +76,7 @@ BRAKE = 17
 GUIDED_NOGPS = 20
 SMART_RTL = 21
 
-MODE_NAMES: dict[int, str] = {
-    0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
-    7: "CIRCLE", 9: "LAND", 11: "DRIFT", 13: "SPORT", 14: "FLIP", 15: "AUTOTUNE", 16: "POSHOLD",
-    17: "BRAKE", 18: "THROW", 19: "AVOID_ADSB", 20: "GUIDED_NOGPS", 21: "SMART_RTL",
-    22: "FLOWHOLD", 23: "FOLLOW", 24: "ZIGZAG", 25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL",
-    28: "TURTLE",
-}  # fmt: skip
+MODE_NAMES: dict[int, str] = ARDUCOPTER_MODE_NAMES
 
 #: Mode numbers we fly -> internal mode.
 TO_INTERNAL: dict[int, FlightMode] = {

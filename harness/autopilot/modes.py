@@ -9,25 +9,16 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+from link_protocol.modes import (
+    Px4AutoSubMode,
+    Px4MainMode,
+    px4_custom_mode,
+    split_px4_custom_mode,
+)
 
-class MainMode(IntEnum):
-    MANUAL = 1
-    ALTCTL = 2
-    POSCTL = 3
-    AUTO = 4
-    ACRO = 5
-    OFFBOARD = 6
-    STABILIZED = 7
-
-
-class AutoSubMode(IntEnum):
-    NONE = 0
-    READY = 1
-    TAKEOFF = 2
-    LOITER = 3  # "HOLD"
-    MISSION = 4
-    RTL = 5
-    LAND = 6
+#: PX4's main and AUTO sub modes (the wire's numbers, shared with ``fly``)
+MainMode = Px4MainMode
+AutoSubMode = Px4AutoSubMode
 
 
 class FlightMode(IntEnum):
@@ -92,7 +83,7 @@ def px4_main_sub(mode: FlightMode) -> tuple[int, int]:
 def custom_mode(mode: FlightMode) -> int:
     """HEARTBEAT.custom_mode for ``mode`` (``main << 16 | sub << 24``)."""
     main, sub = _TO_PX4[mode]
-    return (int(main) << 16) | (int(sub) << 24)
+    return px4_custom_mode(main, sub)
 
 
 def from_px4(main_mode: int, sub_mode: int) -> FlightMode | None:
@@ -115,4 +106,4 @@ def from_px4(main_mode: int, sub_mode: int) -> FlightMode | None:
 
 
 def from_custom_mode(value: int) -> FlightMode | None:
-    return from_px4((value >> 16) & 0xFF, (value >> 24) & 0xFF)
+    return from_px4(*split_px4_custom_mode(value))

@@ -9,6 +9,7 @@ import math
 
 from harness.autopilot.conventions import MAV_AUTOPILOT_PX4, AutopilotConventions
 from harness.autopilot.modes import FlightMode, custom_mode, from_px4
+from link_protocol.modes import split_px4_custom_mode
 
 
 class Px4Conventions(AutopilotConventions):
@@ -26,5 +27,5 @@ class Px4Conventions(AutopilotConventions):
     def mode_from_set_mode(
         self, base_mode: int, custom: int
     ) -> tuple[FlightMode | None, int | None, str]:
-        main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
+        main, sub = split_px4_custom_mode(custom)
         return from_px4(main, sub), None, f"{main}/{sub}"
