@@ -32,6 +32,7 @@ from harness.runner.recording import (
     now_utc,
     write_summary,
 )
+from harness.runner.views import write_views
 from harness.scenario.errors import ScenarioError
 from harness.scenario.schema import Scenario, load_scenario, override
 
@@ -80,6 +81,15 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, metavar="N", help="override the scenario's seed")
     p.add_argument("--no-plots", action="store_true", help="do not write plots/*.png")
     p.add_argument(
+        "--mcap",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="write run.mcap for Foxglove after the run (default: on; sitl sweep: --run-mcap)",
+    )
+    p.add_argument(
+        "--no-replay", action="store_true", help="do not write replay.html (interactive replay)"
+    )
+    p.add_argument(
         "--timeout",
         type=_positive,
         metavar="WALL_S",
@@ -101,11 +111,11 @@ def add_run_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         description=(
             "Run a scenario file: start the controller, then the vehicle, connected over MAVLink "
             "on a free local UDP port; record truth.csv, controller.csv, vehicle.tlog, "
-            "plots/*.png and summary.json in DIR. Exit 0 if every criterion passes, 1 if one "
-            "fails or a process fails, 2 for a usage or scenario error or an --out that holds "
-            "files (without --force), 3 if the run ended before its scenario's end (SIGINT, "
-            "SIGTERM or SIGHUP: the data so far is kept and judged incomplete). Format: "
-            "docs/scenarios.md"
+            "plots/*.png, run.mcap (Foxglove), replay.html and summary.json in DIR. Exit 0 if "
+            "every criterion passes, 1 if one fails or a process fails, 2 for a usage or "
+            "scenario error or an --out that holds files (without --force), 3 if the run ended "
+            "before its scenario's end (SIGINT, SIGTERM or SIGHUP: the data so far is kept and "
+            "judged incomplete). Format: docs/scenarios.md"
         ),
     )
     return configure_parser(p)
@@ -123,6 +133,7 @@ def _run_files(paths: RunPaths) -> tuple[Path, ...]:
     return (
         paths.summary_json, paths.truth_csv, paths.controller_csv, paths.tlog,
         paths.step_latency_csv, paths.setpoints_json, paths.vehicle_log, paths.controller_log,
+        paths.mcap, paths.replay_html,
     )  # fmt: skip
 
 
@@ -243,6 +254,8 @@ def _run(
             plots = write_plots(evaluation.data, paths.plots_dir, events, title=scenario.name)
         except Exception as exc:  # plots are a convenience, never a failure
             print(f"sitl run: warning: plots not written: {exc}", file=sys.stderr)
+    write_views(scenario, paths, evaluation, mcap=getattr(args, "mcap", True),
+                replay=not getattr(args, "no_replay", False))  # fmt: skip
     summary = build_summary(scenario, seed, paths, result, evaluation, plots, started)
     write_summary(paths, summary)
     _report(summary, paths)

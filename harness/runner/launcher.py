@@ -83,6 +83,16 @@ class RunPaths:
     def plots_dir(self) -> Path:
         return self.out_dir / "plots"
 
+    @property
+    def mcap(self) -> Path:
+        """Written after the run from its logs (harness/runner/mcap_log.py)."""
+        return self.out_dir / "run.mcap"
+
+    @property
+    def replay_html(self) -> Path:
+        """Written after the run from its logs (harness/runner/replay.py)."""
+        return self.out_dir / "replay.html"
+
 
 @dataclass
 class ProcessOutcome:

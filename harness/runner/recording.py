@@ -244,6 +244,8 @@ def build_summary(
                     ("tlog", paths.tlog),
                     ("vehicle_stdout", paths.vehicle_log),
                     ("controller_stdout", paths.controller_log),
+                    ("mcap", paths.mcap),
+                    ("replay", paths.replay_html),
                     *((f"plot_{p.stem}", p) for p in plots),
                 )
                 if p.exists()

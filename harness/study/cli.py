@@ -89,6 +89,11 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the fig*.png")
     p.add_argument("--run-plots", action="store_true", help="also each run's plots/*.png")
     p.add_argument(
+        "--run-mcap",
+        action="store_true",
+        help="also each run's run.mcap (Foxglove; its sensor channels need --tlog)",
+    )
+    p.add_argument(
         "--tlog",
         action="store_true",
         help="also each run's vehicle.tlog (~9 MB a run; `sitl run SCENARIO --seed N` repeats "
@@ -212,6 +217,7 @@ def run_sweep(
     tlog: bool = False,
     fork: bool = True,
     force: bool = False,
+    run_mcap: bool = False,
 ) -> tuple[list[dict], float]:
     """Run every seed; returns (per-run results sorted by seed, wall time). ``setpoint_m``
     (:func:`setpoint_alt_m`) is read from the scenario if not given. ``lockstep_spin_wall_s``:
@@ -221,7 +227,8 @@ def run_sweep(
     ~9 MB and ~2 % of a hover_bootstrap run's CPU each; ``sitl run --seed N`` repeats any run
     bit for bit, with its tlog). ``fork``: each worker forks its runs' processes from its own
     fork server (:mod:`harness.runner.forkserver`) instead of exec'ing them. ``force``: run
-    into an ``out`` that holds files (else :class:`~harness.runner.outdir.OutDirInUseError`)."""
+    into an ``out`` that holds files (else :class:`~harness.runner.outdir.OutDirInUseError`).
+    ``run_mcap``: each run also writes its ``run.mcap`` (``sitl run`` does by default)."""
     check_free(Path(out), force, what="sweep")
     t0 = time.perf_counter()
     if setpoint_m is None:
@@ -244,7 +251,7 @@ def run_sweep(
         vehicle = VehicleOptions(lockstep_spin_wall_s=spin_s, tlog=tlog)
         return [
             (str(scenario.resolve()), s, str(out.resolve()), timeout_s, run_plots, setpoint_m,
-             vehicle, fork)
+             vehicle, fork, run_mcap)
             for s in seeds
         ]  # fmt: skip
 
@@ -315,6 +322,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             setpoint_m=setpoint, pin_cpus=not getattr(args, "no_pin_cpus", False),
             tlog=getattr(args, "tlog", False), fork=not getattr(args, "exec_runs", False),
             force=True,  # checked above; out is ours (maybe just created)
+            run_mcap=getattr(args, "run_mcap", False),
         )  # fmt: skip
     figures: list[str] = []
     if not args.no_figures:
