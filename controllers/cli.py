@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from link_protocol.cli_usage import SubcommandParser
 from link_protocol.signing_keys import SigningKeyError, load_signing_key
 
 from . import __version__
@@ -190,7 +191,7 @@ def common_parser() -> argparse.ArgumentParser:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = SubcommandParser(
         prog="fly",
         description=__doc__.split("\n\n")[0] + " Runs on vehicle time: one controller step and "
         "one SET_ATTITUDE_TARGET per LOCAL_POSITION_NED sample.",

@@ -14,6 +14,7 @@ from pathlib import Path
 from harness import __version__
 from harness.runner.cli import add_run_parser
 from harness.study import add_sweep_parser
+from link_protocol.cli_usage import SubcommandParser
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -266,7 +267,7 @@ def _camera_plugin(args: argparse.Namespace):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = SubcommandParser(
         prog="sitl", description="smp-sitl: JSBSim quadrotor SITL speaking PX4 MAVLink"
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")

@@ -5,4 +5,5 @@
 - :mod:`link_protocol.signing_keys`: signing key files (32 raw bytes or 64 hex characters)
 - :mod:`link_protocol.modes`: PX4 and ArduCopter mode numbers as they go on the wire
 - :mod:`link_protocol.camera_wire`: the simulator's camera frame datagrams
+- :mod:`link_protocol.cli_usage`: usage errors of ``sitl`` and ``fly`` in one style
 """

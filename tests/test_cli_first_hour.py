@@ -26,3 +26,22 @@ def test_licence_file_matches_pyproject():
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     assert meta["license"]["text"] == "MIT"
     assert (ROOT / "LICENSE").read_text().startswith("MIT License")
+
+
+@pytest.mark.parametrize(
+    ("argv", "usage", "hint"),
+    [
+        (["harness.cli", "run", "scenarios/pid_hover.toml", "--sed", "3"], "usage: sitl run",
+         "--seed"),
+        (["controllers.cli", "pid", "--setpoint-altitude", "2"], "usage: fly pid",
+         "--setpoint-alt"),
+        (["harness.cli", "vehicle", "--flavr", "px4"], "usage: sitl vehicle", "--flavor"),
+    ],
+)  # fmt: skip
+def test_a_typo_gets_the_subcommands_usage_and_the_closest_option(argv, usage, hint):
+    r = subprocess.run(
+        [sys.executable, "-m", *argv], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 2
+    assert r.stderr.startswith(usage), r.stderr
+    assert f"unrecognized arguments: {argv[-2]} {argv[-1]} (did you mean {hint}?)" in r.stderr
