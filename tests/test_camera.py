@@ -13,7 +13,7 @@ from harness.dynamics.state import VehicleState  # noqa: E402
 from harness.sensors.camera import (  # noqa: E402
     CameraConfig,
     CameraRenderer,
-    MarkerLayout,
+    MarkerField,
     aruco_dictionary,
     load_camera_file,
     project,
@@ -221,7 +221,7 @@ def test_camera_file_and_schedule(tmp_path):
 def test_layout_on_texture_grid_and_shared_with_controllers():
     from controllers.vision.layout import MarkerLayout as CtlLayout
 
-    h = MarkerLayout.load()
+    h = MarkerField.load()
     c = CtlLayout.load()
     assert len(h.markers) == len(c.ids) > 100
     for m, corners in zip(h.markers, c.corners_m, strict=True):

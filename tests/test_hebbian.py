@@ -10,7 +10,7 @@ from controllers.learning.hebbian import ExploratoryHebbian
 from controllers.learning.pointmass import PointMass, PointMassConfig, fly_hover
 from controllers.learning.primitive import SensorimotorPrimitive, hover_config
 from controllers.learning.rewards import hover_reward, sign_pm1
-from controllers.learning.schedule import Phase, Schedule
+from controllers.learning.schedule import LearningPhase, Schedule
 
 
 def learner(**kw: object) -> ExploratoryHebbian:
@@ -125,10 +125,10 @@ def test_hover_reward_sign() -> None:
 def test_schedule_phases() -> None:
     cfg = hover_config(washout_steps=300, learning_s=10.0, testing_s=5.0)
     sched = Schedule(cfg.schedule, cfg.hebbian)
-    assert sched.phase(0) is Phase.WASHOUT and not sched.explore(0) and sched.eta(0) == 0.0
-    assert sched.phase(300) is Phase.LEARNING and sched.explore(300) and sched.eta(300) > 0
-    assert sched.phase(660) is Phase.TESTING and sched.eta(660) == 0.0
-    assert sched.phase(660 + 180) is Phase.DONE
+    assert sched.phase(0) is LearningPhase.WASHOUT and not sched.explore(0) and sched.eta(0) == 0.0
+    assert sched.phase(300) is LearningPhase.LEARNING and sched.explore(300) and sched.eta(300) > 0
+    assert sched.phase(660) is LearningPhase.TESTING and sched.eta(660) == 0.0
+    assert sched.phase(660 + 180) is LearningPhase.DONE
 
 
 def test_exploration_ramps_down_at_the_end_of_learning() -> None:

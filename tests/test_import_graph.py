@@ -163,3 +163,13 @@ def test_packages_import_only_what_they_may():
             if (module, target) not in ALLOWED_CROSSINGS:
                 bad.append(f"{module} -> {target}")
     assert bad == []
+
+
+def test_one_class_name_one_meaning():
+    """No two top-level classes of our packages share a name."""
+    where: dict[str, list[str]] = {}
+    for module, path in sorted(_modules().items()):
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if isinstance(node, ast.ClassDef):
+                where.setdefault(node.name, []).append(module)
+    assert {name: mods for name, mods in where.items() if len(mods) > 1} == {}

@@ -8,7 +8,7 @@ import pytest
 from controllers.learning.config import PrimitiveConfig, from_json, to_json
 from controllers.learning.pointmass import PointMass, PointMassConfig, fly_hover
 from controllers.learning.primitive import SensorimotorPrimitive, hover_config
-from controllers.learning.schedule import Phase
+from controllers.learning.schedule import LearningPhase
 
 
 def test_config_json_round_trip() -> None:
@@ -36,7 +36,7 @@ def test_washout_applies_offset_without_noise_then_explores() -> None:
     prim = SensorimotorPrimitive(cfg, np.random.default_rng(0))
     cmds = [prim.step(np.zeros(3), reward=0.0)[0] for _ in range(50)]
     assert np.all(np.array(cmds) == 0.5)  # W_out = 0, no exploration: the offset alone
-    assert prim.phase is Phase.LEARNING
+    assert prim.phase is LearningPhase.LEARNING
     cmds = [prim.step(np.zeros(3), reward=0.0)[0] for _ in range(50)]
     assert np.std(cmds) > 0.05
 
@@ -53,7 +53,7 @@ def test_save_load_fly_frozen(tmp_path) -> None:
     plant = PointMass(PointMassConfig.quad_hover(), np.random.default_rng(4))
     w_before = loaded.W_out.copy()
     log = fly_hover(loaded, plant, 1.0, 60 * 36)
-    assert np.all([ph is Phase.TESTING for ph in log.phase])
+    assert np.all([ph is LearningPhase.TESTING for ph in log.phase])
     assert np.sqrt(np.mean((log.altitude[-30 * 36 :] - 1.0) ** 2)) < 0.25
     assert np.array_equal(w_before, loaded.W_out)  # frozen: no learning happened
 

@@ -10,7 +10,7 @@ import pytest
 
 from harness.study.aggregate import (
     FAILURE_MODES,
-    RunResult,
+    SweepRunResult,
     aggregate,
     classify,
     format_report,
@@ -105,10 +105,10 @@ def _arrays(agl):
 
 
 def test_aggregate_rates_quartiles_modes():
-    rs = [RunResult(seed=i, passed=True, test_rmse_m=0.1 * (i + 1), takeoff_time_s=20.0 + i,
+    rs = [SweepRunResult(seed=i, passed=True, test_rmse_m=0.1 * (i + 1), takeoff_time_s=20.0 + i,
                     wall_time_s=10.0) for i in range(8)]  # fmt: skip
-    rs += [RunResult(seed=8, passed=False, failure_mode="crash", test_rmse_m=None)]
-    rs += [RunResult(seed=9, passed=False, failure_mode="oscillation", test_rmse_m=math.inf)]
+    rs += [SweepRunResult(seed=8, passed=False, failure_mode="crash", test_rmse_m=None)]
+    rs += [SweepRunResult(seed=9, passed=False, failure_mode="oscillation", test_rmse_m=math.inf)]
     agg = aggregate(rs, wall_time_s=50.0)
     assert agg["runs"] == 10 and agg["passed"] == 8 and agg["success_rate"] == pytest.approx(0.8)
     assert agg["test_rmse_m"]["n"] == 8 and agg["test_rmse_m"]["median"] == pytest.approx(0.45)
@@ -121,7 +121,7 @@ def test_aggregate_rates_quartiles_modes():
 
 
 def test_sweep_doc_shape():
-    rs = [RunResult(seed=0, passed=True, test_rmse_m=0.1).to_json()]
+    rs = [SweepRunResult(seed=0, passed=True, test_rmse_m=0.1).to_json()]
     doc = build_sweep_doc("hover", "s.toml", 680.0, [0], 2, None, rs, 3.0, [])
     assert doc["aggregate"]["success_rate"] == 1.0 and doc["runs"][0]["seed"] == 0
     json.dumps(doc, allow_nan=False)

@@ -30,7 +30,7 @@ from .primitive import SensorimotorPrimitive
 from .regression import RecursiveLeastSquares, force_learner, ridge_fit
 from .reservoir import Reservoir, ReservoirFileError
 from .rewards import episode_cost, hover_reward, rmse
-from .schedule import Phase, Schedule
+from .schedule import LearningPhase, Schedule
 
 __all__ = [
     "CmaConfig",
@@ -38,7 +38,7 @@ __all__ = [
     "DiagonalCma",
     "ExploratoryHebbian",
     "HebbianConfig",
-    "Phase",
+    "LearningPhase",
     "PiBB",
     "PiBBConfig",
     "PrimitiveConfig",

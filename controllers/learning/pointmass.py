@@ -19,7 +19,7 @@ import numpy as np
 
 from .primitive import SensorimotorPrimitive
 from .rewards import hover_reward, rmse
-from .schedule import Phase
+from .schedule import LearningPhase
 
 
 @dataclass(frozen=True)
@@ -126,13 +126,13 @@ class HoverLog:
     command: np.ndarray
     reward: np.ndarray
     w_norm: np.ndarray
-    phase: list[Phase] = field(repr=False)
+    phase: list[LearningPhase] = field(repr=False)
 
-    def phase_mask(self, phase: Phase) -> np.ndarray:
+    def phase_mask(self, phase: LearningPhase) -> np.ndarray:
         return np.array([ph is phase for ph in self.phase])
 
     def test_rmse(self, setpoint: float, last_s: float | None = None, hz: float = 36.0) -> float:
-        alt = self.altitude[self.phase_mask(Phase.TESTING)]
+        alt = self.altitude[self.phase_mask(LearningPhase.TESTING)]
         if last_s is not None:
             alt = alt[-round(last_s * hz) :]
         return rmse(alt, setpoint)
@@ -155,7 +155,7 @@ def fly_hover(
     p = v = a = np.zeros(1)
     logs = {k: np.zeros(n_steps) for k in ("altitude", "velocity", "accel", "command", "reward")}
     w_norm = np.zeros(n_steps)
-    phases: list[Phase] = []
+    phases: list[LearningPhase] = []
     command = np.asarray(primitive.last_command, dtype=float)
     for t in range(n_steps):
         reward = hover_reward(a[-1], p[-1], setpoint)

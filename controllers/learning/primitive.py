@@ -29,7 +29,7 @@ from .config import (
 )
 from .hebbian import ExploratoryHebbian
 from .reservoir import Reservoir, read_metadata
-from .schedule import Phase, Schedule
+from .schedule import LearningPhase, Schedule
 
 
 class SensorimotorPrimitive:
@@ -71,8 +71,8 @@ class SensorimotorPrimitive:
         self.last_command = self._offset.copy()
 
     @property
-    def phase(self) -> Phase:
-        return Phase.TESTING if self.frozen else self.schedule.phase(self.step_count)
+    def phase(self) -> LearningPhase:
+        return LearningPhase.TESTING if self.frozen else self.schedule.phase(self.step_count)
 
     @property
     def W_out(self) -> np.ndarray:  # noqa: N802 - the paper's name

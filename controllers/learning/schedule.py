@@ -13,7 +13,7 @@ import enum
 from .config import HebbianConfig, ScheduleConfig
 
 
-class Phase(enum.Enum):
+class LearningPhase(enum.Enum):
     WASHOUT = "washout"
     LEARNING = "learning"
     TESTING = "testing"
@@ -31,21 +31,21 @@ class Schedule:
         testing = config.testing_steps
         self.end = None if testing is None else self.test_start + testing
 
-    def phase(self, step: int) -> Phase:
+    def phase(self, step: int) -> LearningPhase:
         if step < self.learn_start:
-            return Phase.WASHOUT
+            return LearningPhase.WASHOUT
         if step < self.test_start:
-            return Phase.LEARNING
+            return LearningPhase.LEARNING
         if self.end is None or step < self.end:
-            return Phase.TESTING
-        return Phase.DONE
+            return LearningPhase.TESTING
+        return LearningPhase.DONE
 
     def explore(self, step: int) -> bool:
         """Is exploration noise added to the readout at this step?"""
         phase = self.phase(step)
-        if phase is Phase.LEARNING:
+        if phase is LearningPhase.LEARNING:
             return True
-        if phase is Phase.WASHOUT:
+        if phase is LearningPhase.WASHOUT:
             return self.config.explore_in_washout
         return self.config.explore_in_testing
 
@@ -55,7 +55,7 @@ class Schedule:
         if not self.explore(step):
             return 0.0
         ramp = self.config.exploration_ramp_steps
-        if ramp == 0 or self.phase(step) is not Phase.LEARNING:
+        if ramp == 0 or self.phase(step) is not LearningPhase.LEARNING:
             return 1.0
         left = self.test_start - step  # 1 .. learning steps
         return min(1.0, left / ramp)
@@ -64,4 +64,4 @@ class Schedule:
         """The base learning rate eta_0 during learning, 0 (clamped) otherwise. Annealing
         (eta_0 / (1 + t/anneal)) and the weight-norm bound are applied by the learner, which
         counts its own learning steps t, so there is one time base for them."""
-        return self.hebbian.eta if self.phase(step) is Phase.LEARNING else 0.0
+        return self.hebbian.eta if self.phase(step) is LearningPhase.LEARNING else 0.0

@@ -33,12 +33,17 @@ from ..learning.delay import DelayEstimate, bump_sequence, estimate_delay
 from ..learning.primitive import SensorimotorPrimitive, hover_config
 from ..learning.reservoir import Reservoir
 from ..learning.rewards import hover_reward
-from ..learning.schedule import Phase
+from ..learning.schedule import LearningPhase
 from . import PolicyEntry, register
 from .base import REFERENCE_THRUST, AttitudeThrust, ThrustModel
 from .pid import PidConfig, PidPolicy
 
-_PHASE_CODE = {Phase.WASHOUT: 0.0, Phase.LEARNING: 1.0, Phase.TESTING: 2.0, Phase.DONE: 3.0}
+_PHASE_CODE = {
+    LearningPhase.WASHOUT: 0.0,
+    LearningPhase.LEARNING: 1.0,
+    LearningPhase.TESTING: 2.0,
+    LearningPhase.DONE: 3.0,
+}
 BUMP_CODE = -1.0
 
 
@@ -397,7 +402,7 @@ class SmpPolicy:
         }  # fmt: skip
         if self.cfg.states_path and self.primitive is not None:
             k = self._n_steps
-            if phase == _PHASE_CODE[Phase.TESTING] or k % self.cfg.states_every == 0:
+            if phase == _PHASE_CODE[LearningPhase.TESTING] or k % self.cfg.states_every == 0:
                 self._states.append(self.primitive.reservoir.r.astype(np.float32))
                 self._state_rows.append((t_s, phase, p, thrust))
         self._n_steps += 1

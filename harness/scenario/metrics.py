@@ -331,7 +331,7 @@ def _column_array(raw: list[str]) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class ParamSpec:
+class MetricParam:
     """A metric parameter: ``kind`` is ``"float"`` (a number), ``"time"`` (a time expression like
     ``events[0].end + 2``, resolved to seconds when the scenario loads) or ``"choice"``."""
 
@@ -348,7 +348,7 @@ class MetricSpec:
     unit: str
     description: str
     compute: Callable[..., float | bool]
-    params: Mapping[str, ParamSpec] = field(default_factory=dict)
+    params: Mapping[str, MetricParam] = field(default_factory=dict)
 
 
 AXES = ("alt", "north", "east", "lateral")
@@ -531,8 +531,8 @@ def _overshoot(data: RunData, window: tuple[float, float], axis: str) -> float:
     return overshoot(_axis_error(data, axis)[m])
 
 
-_AXIS = ParamSpec("choice", "alt", choices=AXES)
-_AXIS_SIGNED = ParamSpec("choice", "alt", choices=("alt", "north", "east"))
+_AXIS = MetricParam("choice", "alt", choices=AXES)
+_AXIS_SIGNED = MetricParam("choice", "alt", choices=("alt", "north", "east"))
 
 METRICS: dict[str, MetricSpec] = {
     spec.name: spec
@@ -559,7 +559,7 @@ METRICS: dict[str, MetricSpec] = {
             "s",
             "from window start until airborne and above height_m",
             _time_to_takeoff,
-            {"height_m": ParamSpec("float", 0.1, min=0.0)},
+            {"height_m": MetricParam("float", 0.1, min=0.0)},
         ),
         MetricSpec(
             "airborne_fraction",
@@ -591,7 +591,7 @@ METRICS: dict[str, MetricSpec] = {
             "m/s",
             "largest |velocity| along axis (vertical, north, east)",
             _max_abs_rate,
-            {"axis": ParamSpec("choice", "vertical", choices=("vertical", "north", "east"))},
+            {"axis": MetricParam("choice", "vertical", choices=("vertical", "north", "east"))},
         ),
         MetricSpec(
             "settling_time_s",
@@ -599,7 +599,7 @@ METRICS: dict[str, MetricSpec] = {
             "s",
             "from window start until |error| stays within band_m to the window end",
             _settling,
-            {"band_m": ParamSpec("float", 0.05, min=0.0), "axis": _AXIS},
+            {"band_m": MetricParam("float", 0.05, min=0.0), "axis": _AXIS},
         ),
         MetricSpec(
             "overshoot_m",
@@ -616,7 +616,7 @@ METRICS: dict[str, MetricSpec] = {
             "controller step latency from its log, else the vehicle's step_latency.csv "
             "(stat: mean, p95, max)",
             _controller_latency,
-            {"stat": ParamSpec("choice", "max", choices=("mean", "p95", "max"))},
+            {"stat": MetricParam("choice", "max", choices=("mean", "p95", "max"))},
         ),
     ]
 }

@@ -321,7 +321,7 @@ class Event:
 
 
 @dataclass(frozen=True)
-class VehicleConfig:
+class ScenarioVehicle:
     aircraft: str = "smp_quad"
     clock: str = "lockstep"
     speed: float = 1.0
@@ -347,7 +347,7 @@ class Scenario:
     seed: int
     duration_s: float
     timeout_wall_s: float | None
-    vehicle: VehicleConfig
+    vehicle: ScenarioVehicle
     controller: ControllerConfig
     setpoints: SetpointSchedule
     events: tuple[Event, ...]
@@ -706,7 +706,7 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
                 "expected an upper-case PX4 parameter name of at most 16 characters",
             )
         vparams[pname] = v.number(pval, ("vehicle", "params", pname))
-    defaults = VehicleConfig()
+    defaults = ScenarioVehicle()
     clock = v.string(veh_raw.get("clock", defaults.clock), ("vehicle", "clock"), choices=CLOCKS)
     if "speed" in veh_raw and clock != "realtime":
         raise v.error(
@@ -714,7 +714,7 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
             'speed applies to clock = "realtime" only '
             "(lockstep runs as fast as both processes allow)",
         )
-    vehicle = VehicleConfig(
+    vehicle = ScenarioVehicle(
         aircraft=v.string(
             veh_raw.get("aircraft", defaults.aircraft),
             ("vehicle", "aircraft"),

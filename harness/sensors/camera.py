@@ -190,7 +190,7 @@ class Marker:
 
 
 @dataclass(frozen=True)
-class MarkerLayout:
+class MarkerField:
     dictionary: str
     markers: tuple[Marker, ...]
     px_per_m: float
@@ -199,7 +199,7 @@ class MarkerLayout:
     path: str = ""
 
     @classmethod
-    def load(cls, path: str | Path = DEFAULT_LAYOUT) -> MarkerLayout:
+    def load(cls, path: str | Path = DEFAULT_LAYOUT) -> MarkerField:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
         tex = data.get("texture", {})
         markers = tuple(
@@ -224,9 +224,9 @@ def aruco_dictionary(name: str):
 
 
 @functools.lru_cache(maxsize=4)
-def ground_texture(layout_path: str) -> tuple[MarkerLayout, tuple[np.ndarray, ...]]:
+def ground_texture(layout_path: str) -> tuple[MarkerField, tuple[np.ndarray, ...]]:
     """The layout and its ground texture mip-map (level 0 first), built once per process."""
-    layout = MarkerLayout.load(layout_path)
+    layout = MarkerField.load(layout_path)
     ppm, half = layout.px_per_m, layout.half_extent_m
     size = round(2 * half * ppm)
     rng = np.random.default_rng(layout.texture_seed)

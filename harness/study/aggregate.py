@@ -48,7 +48,7 @@ CEILING_VERDICT = "above ceiling"
 
 
 @dataclass
-class RunResult:
+class SweepRunResult:
     seed: int
     passed: bool
     takeoff_time_s: float | None = None
@@ -71,7 +71,7 @@ class RunResult:
         return d
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> RunResult:
+    def from_json(cls, d: dict[str, Any]) -> SweepRunResult:
         """The inverse of :meth:`to_json` (keys that are not fields are ignored)."""
         out = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
         if out.get("test_window_s") is not None:
@@ -220,13 +220,13 @@ def result_from_summary(
     out_dir: str = "",
     truth: dict[str, np.ndarray] | None = None,
     setpoint_m: float | None = None,
-) -> RunResult:
+) -> SweepRunResult:
     window = test_window(summary)
     t = a = g = None
     if truth is not None:
         t, a, g = truth.get("time_s"), truth.get("agl_m"), truth.get("on_ground")
     mode, detail = classify(summary, t, a, g, setpoint_m)
-    return RunResult(
+    return SweepRunResult(
         seed=seed,
         passed=run_passed(summary),
         takeoff_time_s=(
@@ -256,7 +256,9 @@ def _quartiles(values: list[float]) -> dict[str, float | None]:
     }  # fmt: skip
 
 
-def aggregate(results: Iterable[RunResult], wall_time_s: float | None = None) -> dict[str, Any]:
+def aggregate(
+    results: Iterable[SweepRunResult], wall_time_s: float | None = None
+) -> dict[str, Any]:
     rs = list(results)
     n = len(rs)
     passed = [r for r in rs if r.passed]

@@ -30,7 +30,7 @@ from typing import Any, Literal
 
 from harness.runner.launcher import VehicleOptions
 from harness.runner.outdir import OutDirInUseError, check_free, claim_new_dir
-from harness.study.aggregate import RunResult, aggregate, format_report
+from harness.study.aggregate import SweepRunResult, aggregate, format_report
 from harness.study.runner import read_truth, run_seed, setpoint_alt_m
 
 EXIT_OK, EXIT_USAGE = 0, 2
@@ -379,7 +379,7 @@ def build_sweep_doc(
     figures: list[str],
 ) -> dict[str, Any]:
     """The content of ``sweep.json``."""
-    agg = aggregate([RunResult.from_json(r) for r in results], wall_time_s=wall_time_s)
+    agg = aggregate([SweepRunResult.from_json(r) for r in results], wall_time_s=wall_time_s)
     return {
         "scenario": {"name": name, "path": path, "duration_s": duration_s},
         "seeds": [seeds[0], seeds[-1]] if seeds else [],

@@ -21,7 +21,7 @@ from harness.runner.launcher import VehicleOptions
 from harness.runner.recording import Evaluation
 from harness.scenario.metrics import read_csv_columns
 from harness.scenario.schema import Scenario
-from harness.study.aggregate import RunResult, result_from_summary
+from harness.study.aggregate import SweepRunResult, result_from_summary
 from harness.study.output import routed_to
 
 
@@ -68,7 +68,7 @@ def run_seed(
     fork: bool = False,
     mcap: bool = False,
 ) -> dict:
-    """Run ``scenario`` with ``seed`` into ``out/seed-NNNN``; returns ``RunResult.to_json()``
+    """Run ``scenario`` with ``seed`` into ``out/seed-NNNN``; returns ``SweepRunResult.to_json()``
     (``setpoint_m``: :func:`setpoint_alt_m` of the scenario, for the failure classification;
     ``vehicle_options``: how the runner starts the vehicle, ``None`` = ``sitl run``'s way;
     ``fork``: start both processes from this worker's fork server, :mod:`harness.runner.forkserver`,
@@ -104,7 +104,7 @@ def run_seed(
     wall = time.perf_counter() - t0
     summary_path = d / "summary.json"
     if not summary_path.exists():
-        return RunResult(
+        return SweepRunResult(
             seed=seed, passed=False, failure_mode="process", wall_time_s=wall, out_dir=str(d),
             detail=f"no summary.json (exit {code}; see {d / 'run.log'})",
         ).to_json()  # fmt: skip
