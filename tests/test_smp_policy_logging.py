@@ -14,7 +14,7 @@ from controllers.policies.smp import SmpConfig, SmpPolicy, add_arguments, build
 def _est(p: float, v: float = 0.0, a: float = 0.0) -> SimpleNamespace:
     return SimpleNamespace(
         agl_m=p, pos_ned_m=np.array([0.0, 0.0, -p]), vel_ned_mps=np.array([0.0, 0.0, -v]),
-        accel_ned_mps2=np.array([0.0, 0.0, -a]), euler_rad=np.zeros(3),
+        accel_ned_mps2=np.array([0.0, 0.0, -a]), euler_rad=np.zeros(3), agl_from_range=True,
     )  # fmt: skip
 
 
