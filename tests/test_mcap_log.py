@@ -184,3 +184,14 @@ def test_sitl_run_writes_run_mcap_matching_truth_csv(tmp_path):
     assert np.allclose(alt, truth["alt_m"], atol=1e-6)
     s = json.loads((a / "summary.json").read_text())
     assert s["files"]["mcap"] == "run.mcap"
+
+
+def test_vision_camera_frames_are_compressed_images(tmp_path):
+    data = _synthetic(360)
+    cam = mcap_log.CameraSource(ROOT / "scenarios" / "vision_hover.camera.toml", rate_hz=10.0)
+    write_mcap(data, tmp_path / "run.mcap", camera=cam)
+    _summary, rows = _read(tmp_path / "run.mcap")
+    frames = [r for r in rows if r[0] == "/camera/image"]
+    assert len(frames) == 100 and frames[0][1] == "foxglove.CompressedImage"
+    assert frames[0][3].format == "jpeg" and frames[0][3].data[:2] == b"\xff\xd8"
+    assert [r[0] for r in rows].count("/camera/calibration") == 1

@@ -384,7 +384,7 @@ def _camera(ch: _Channels, data: RunData, src: CameraSource) -> Iterator[Item]:
     for i in range(t.size):
         if t[i] + 1e-9 < next_t or not (np.isfinite(ned[i]).all() and np.isfinite(t[i])):
             continue
-        next_t = float(t[i]) + period
+        next_t = max(next_t + period, float(t[i]))  # on the 10 Hz grid, not drifting
         quat = euler_to_quat(float(eul[0][i]), float(eul[1][i]), float(eul[2][i]))
         pose = camera_pose(cfg, _Pose(ned[i], quat, float(cols[3][i])))  # type: ignore[arg-type]
         ok, jpg = cv2.imencode(".jpg", renderer.render_clean(pose), [cv2.IMWRITE_JPEG_QUALITY, 80])
