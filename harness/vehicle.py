@@ -284,7 +284,7 @@ class SimulatedVehicle:
                 if self.tlog is not None and clock.tick % self._ticks_per_s == 0:
                     self.tlog.flush()
                 if self._progress is not None and now_s >= next_progress_s:
-                    self._report_progress(now_s, wall_start)
+                    self._report_progress(now_s, wall_start, state.agl_m)
                     next_progress_s += 1.0
                 last_tick = end_tick is not None and clock.tick >= end_tick
                 if lockstep and not last_tick:
@@ -386,11 +386,11 @@ class SimulatedVehicle:
             state, command, armed=armed, mode=mode, offboard_signal=offboard_signal, crashed=crashed
         )
 
-    def _report_progress(self, now_s: float, wall_start: float) -> None:
+    def _report_progress(self, now_s: float, wall_start: float, agl_m: float) -> None:
         assert self._progress is not None
         wall = time.perf_counter() - wall_start
         rtf = now_s / wall if wall > 0 else 0.0
-        self._progress.write(f"progress t_s={now_s:.3f} rtf={rtf:.1f}\n")
+        self._progress.write(f"progress t_s={now_s:.3f} rtf={rtf:.1f} agl_m={agl_m:.2f}\n")
         self._progress.flush()
 
     def close(self) -> None:

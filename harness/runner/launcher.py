@@ -30,13 +30,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from harness.runner.console import RunConsole
 from harness.runner.forkserver import ForkedProcess, ForkServer, child_env
 from harness.scenario.schema import Event, Scenario
 
 #: a run's process: exec'd (``sitl run``) or forked by a :class:`ForkServer` (``sitl sweep``)
 Process = subprocess.Popen | ForkedProcess
 
-PROGRESS_RE = re.compile(r"^progress t_s=([-+0-9.eE]+) rtf=([-+0-9.eEinfa]+)\s*$")
+PROGRESS_RE = re.compile(
+    r"^progress t_s=([-+0-9.eE]+) rtf=([-+0-9.eEinfa]+)(?: agl_m=([-+0-9.eEinfa]+))?\s*$"
+)
 #: the vehicle prints a progress line every this many seconds of simulation time
 PROGRESS_PERIOD_S = 1.0
 SIGNALS = {"KILL": signal.SIGKILL, "TERM": signal.SIGTERM, "INT": signal.SIGINT}
@@ -327,7 +330,8 @@ class _Reader(threading.Thread):
             m = PROGRESS_RE.match(line)
             if m:
                 with contextlib.suppress(ValueError):
-                    self.out.put((float(m.group(1)), float(m.group(2))))
+                    agl = None if m.group(3) is None else float(m.group(3))
+                    self.out.put((float(m.group(1)), float(m.group(2)), agl))
             self.log.write(line)
         self.log.flush()
 
@@ -441,14 +445,7 @@ def launch(
         reader.start()
 
         if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(
-                total=round(scenario.duration_s, 3), unit="sim s", file=sys.stderr,
-                desc=scenario.name, dynamic_ncols=True, mininterval=0.5,
-                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} sim s "
-                           "[{elapsed}{postfix}]",
-            )  # fmt: skip
+            bar = RunConsole(scenario.name, scenario.duration_s, paths.controller_log)
         handles = RunHandles(cproc, vproc, paths)
         pending: list[tuple[float, str, Event]] = []
         for e in scenario.events:
@@ -472,16 +469,14 @@ def launch(
 
         while True:
             try:
-                t_s, rtf = progress_q.get(timeout=0.05)
+                t_s, rtf, agl_m = progress_q.get(timeout=0.05)
             except queue.Empty:
                 t_s = None
             if t_s is not None:
                 result.sim_time_s, result.vehicle_rtf = t_s, rtf
                 last_progress_wall = time.perf_counter()
                 if bar is not None:
-                    bar.n = min(t_s, bar.total)
-                    bar.set_postfix_str(f"rtf={rtf:.0f}x", refresh=False)
-                    bar.refresh()
+                    bar.update(t_s, rtf, agl_m)
                 while pending and pending[0][0] <= t_s + 1e-9:
                     _, phase, ev = pending.pop(0)
                     controller_event_exit |= _fire(ev, phase, cproc, t_s, result)
@@ -533,7 +528,7 @@ def launch(
                 break
         reader.join(5.0)
         while not progress_q.empty():  # lines the vehicle printed while it was stopped
-            result.sim_time_s, result.vehicle_rtf = progress_q.get_nowait()
+            result.sim_time_s, result.vehicle_rtf, _agl = progress_q.get_nowait()
         veh.returncode = vproc.returncode
         if stalled:
             veh.failed = True
@@ -573,8 +568,7 @@ def launch(
             and veh.returncode == 0
             and result.sim_time_s >= scenario.duration_s - PROGRESS_PERIOD_S - 1e-9
         ):
-            bar.n = bar.total
-            bar.refresh()
+            bar.finish()
     except KeyboardInterrupt:
         result.failures.append("interrupted (Ctrl-C)")
         for proc, out in ((vproc, veh), (cproc, ctl)):
