@@ -267,7 +267,8 @@ def _report(summary: dict, paths: RunPaths) -> None:
     for c in summary["criteria"]:
         shown = format_value(c["value"])
         extra = f" ({c['reason']})" if c.get("reason") else ""
-        print(f"  {c['verdict'].upper():4}  {c['expr']}   [value {shown}]{extra}", file=w)
+        about = f" -- {c['description']}" if c.get("description") else ""
+        print(f"  {c['verdict'].upper():4}  {c['expr']}   [value {shown}]{extra}{about}", file=w)
     for failure in summary["failures"]:
         if not failure.startswith(("criterion failed", "incomplete: ")):
             print(f"  FAIL  {failure}", file=w)

@@ -60,6 +60,7 @@ class Criterion:
     op: str | None = None  # None for boolean criteria
     threshold: float | None = None
     expect: bool = True  # for boolean criteria: the value that passes
+    description: str = ""  # what the scenario's author meant (shown beside the verdict)
 
     def evaluate(self, data: RunData) -> CriterionResult:
         value = evaluate_metric(self.metric, data, self.window, self.params)
@@ -83,6 +84,7 @@ class CriterionResult:
         c = self.criterion
         return {
             "expr": c.text,
+            **({"description": c.description} if c.description else {}),
             "metric": c.metric,
             "params": c.params,
             "window_s": list(c.window),

@@ -7,6 +7,7 @@ path with array indices) and, where it can be found, the line.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import math
@@ -889,18 +890,20 @@ def _validate(data: dict[str, Any], v: _Validator, path: Path | None, source: st
     spans = [(e.t_s, e.end_s) for e in events]
     for i, raw in enumerate(v.array(data.get("criteria", []), ("criteria",))):
         p: tuple[Any, ...] = ("criteria", i)
+        about = ""
         if isinstance(raw, dict):
             v.table(raw, p, ("expr", "description"), ("expr",))
             text = v.string(raw["expr"], (*p, "expr"))
             if "description" in raw:
-                v.string(raw["description"], (*p, "description"))
+                about = v.string(raw["description"], (*p, "description"))
             p = (*p, "expr")
         else:
             text = v.string(raw, p)
         try:
-            criteria.append(parse_criterion(text, duration_s=duration_s, events=spans))
+            crit = parse_criterion(text, duration_s=duration_s, events=spans)
         except CriterionSyntaxError as exc:
             raise v.error(p, f"{exc.message} in {text!r}", text) from None
+        criteria.append(dataclasses.replace(crit, description=about) if about else crit)
 
     return Scenario(
         name=name,
