@@ -20,7 +20,7 @@ from . import __version__
 from .link.safety import SafetyLimits
 from .link.session import EXIT_FAILED, EXIT_USAGE, SessionConfig, run_session
 from .link.urls import DEFAULT_URL, UrlError, parse_url
-from .policies import registry
+from .policies import plugin_origin, plugin_problems, registry
 from .vision.options import add_state_source_arguments, build_state_source
 
 
@@ -213,6 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    for problem in plugin_problems().values():  # the other policies still work
+        print(f"fly: warning: {problem}", file=sys.stderr)
     args = parser.parse_args(argv)  # exits 2 on usage errors
     key = None
     if args.signing_key is not None:
@@ -230,6 +232,13 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"fly {args.policy}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except Exception as exc:
+        origin = plugin_origin(args.policy)
+        if origin is None:
+            raise
+        print(f"fly {args.policy}: error: the plug-in policy ({origin}) failed to build: "
+              f"{type(exc).__name__}: {exc}", file=sys.stderr)  # fmt: skip
+        return EXIT_FAILED
     cfg = SessionConfig(
         url=args.connect,
         control_rate_hz=args.rate_hz,
