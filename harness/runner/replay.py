@@ -12,7 +12,6 @@ Written after the run from :class:`RunData` (what the evaluation read), like run
 from __future__ import annotations
 
 import html
-import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from harness.runner.canvas_plot import PLOT_JS, script_json
 from harness.runner.mcap_log import event_entries
 from harness.scenario.metrics import RunData
 
@@ -104,9 +104,8 @@ def write_replay(
     t = data.truth.get("time_s")
     if t is None or t.dtype.kind != "f" or t.size == 0:
         raise ValueError("truth.csv has no rows: nothing to replay")
-    payload = json.dumps(replay_data(data, events, title), allow_nan=False, separators=(",", ":"))
     page = _PAGE.replace("@TITLE@", html.escape(title or "run")).replace(
-        "@DATA@", payload.replace("</", "<\\/")
+        "@DATA@", script_json(replay_data(data, events, title))
     )
     tmp = path.with_suffix(".html.tmp")
     tmp.write_text(page, encoding="utf-8")
@@ -131,13 +130,13 @@ canvas{background:#fff;border:1px solid #ccc}#plots canvas{display:block;margin-
 <script id="data" type="application/json">@DATA@</script>
 <script>
 "use strict";
+@PLOT_JS@
 const D = JSON.parse(document.getElementById("data").textContent);
 const N = D.t.length, slider = document.getElementById("slider");
 slider.max = N - 1;
 const PHASE_COLOURS = ["#fde2c4", "#d6eadf", "#dbe4f6", "#f1d6ef", "#eeeeee"];
 const R = {n: N, index: 0, az: -0.6, el: 0.5, zoom: 1, panels: []};
 window.replay = R;
-function fin(v) { return v !== null && Number.isFinite(v); }
 // ---- 3-D view: orthographic, ENU, z up ----
 const c3 = document.getElementById("view3d"), g3 = c3.getContext("2d");
 const P = [];
@@ -210,13 +209,8 @@ function panel(label, lines) {
   const cv = document.createElement("canvas");
   cv.width = 640; cv.height = 150; cv.title = label;
   document.getElementById("plots").appendChild(cv);
-  let ylo = Infinity, yhi = -Infinity, points = 0;
-  for (const l of lines) for (const v of l.y) if (fin(v)) {
-    ylo = Math.min(ylo, v); yhi = Math.max(yhi, v); points++; }
-  if (!Number.isFinite(ylo)) { ylo = 0; yhi = 1; }
-  if (yhi - ylo < 1e-9) { ylo -= 0.5; yhi += 0.5; }
-  const pad = (yhi - ylo) * 0.08;
-  const pn = {label, lines, cv, g: cv.getContext("2d"), ylo: ylo - pad, yhi: yhi + pad, points};
+  const vr = valueRange(lines.map(l => l.y)), [ylo, yhi] = padRange(vr.lo, vr.hi);
+  const pn = {label, lines, cv, ax: new Axes(cv, T0, T1, ylo, yhi), ylo, yhi, points: vr.n};
   cv.addEventListener("click", ev => {
     const r = cv.getBoundingClientRect();
     const ts = T0 + (ev.clientX - r.left - 50) / (cv.width - 60) * (T1 - T0);
@@ -226,44 +220,20 @@ function panel(label, lines) {
   R.panels.push(pn);
   return pn;
 }
-function X(pn, t) { return 50 + (t - T0) / (T1 - T0) * (pn.cv.width - 60); }
-function Y(pn, v) {
-  return pn.cv.height - 18 - (v - pn.ylo) / (pn.yhi - pn.ylo) * (pn.cv.height - 26);
-}
 function drawPanel(pn) {
-  const g = pn.g, W = pn.cv.width, H = pn.cv.height;
-  g.clearRect(0, 0, W, H);
+  const ax = pn.ax, g = ax.g, H = pn.cv.height;
+  ax.clear();
   D.phases.forEach((ph, k) => {
     g.fillStyle = PHASE_COLOURS[k % PHASE_COLOURS.length];
-    g.fillRect(X(pn, ph.t0), 4, Math.max(1, X(pn, ph.t1) - X(pn, ph.t0)), H - 22);
-    if (pn === R.panels[0]) { g.fillStyle = "#777"; g.fillText(ph.name, X(pn, ph.t0) + 2, 14); }
+    g.fillRect(ax.X(ph.t0), 4, Math.max(1, ax.X(ph.t1) - ax.X(ph.t0)), H - 22);
+    if (pn === R.panels[0]) { g.fillStyle = "#777"; g.fillText(ph.name, ax.X(ph.t0) + 2, 14); }
   });
-  g.strokeStyle = "#ddd"; g.strokeRect(50, 4, W - 60, H - 22);
-  g.fillStyle = "#333";
-  g.fillText(pn.ylo.toPrecision(3), 2, H - 18); g.fillText(pn.yhi.toPrecision(3), 2, 12);
-  g.fillText(pn.label, 100, H - 4);
-  g.fillText(T0.toFixed(0) + " s", 50, H - 4); g.fillText(T1.toFixed(0) + " s", W - 40, H - 4);
+  ax.frame(pn.label, " s");
   for (const ev of D.events) {
-    const x = X(pn, ev.t);
-    g.strokeStyle = ev.source === "scenario" ? "#d62728" : "#999";
-    g.setLineDash([3, 3]); g.beginPath(); g.moveTo(x, 4); g.lineTo(x, H - 18); g.stroke();
-    g.setLineDash([]);
+    ax.vline(ev.t, ev.source === "scenario" ? "#d62728" : "#999", 1, [3, 3]);
   }
-  for (const l of pn.lines) {
-    g.strokeStyle = l.colour; g.lineWidth = l.width || 1.2; g.setLineDash(l.dash || []);
-    g.beginPath();
-    let pen = false;
-    for (let i = 0; i < l.y.length; i++) {
-      if (!fin(l.y[i])) { pen = false; continue; }
-      const x = X(pn, l.t[i]), y = Y(pn, l.y[i]);
-      if (pen) g.lineTo(x, y); else g.moveTo(x, y);
-      pen = true;
-    }
-    g.stroke(); g.setLineDash([]);
-  }
-  const x = X(pn, D.t[R.index]);
-  g.strokeStyle = "#d62728"; g.lineWidth = 1.5; g.beginPath(); g.moveTo(x, 4); g.lineTo(x, H - 18);
-  g.stroke();
+  for (const l of pn.lines) ax.line(l.t, l.y, l.colour, l.width, l.dash);
+  ax.vline(D.t[R.index], "#d62728", 1.5);
 }
 if (D.alt) panel(D.alt_label + " / setpoint (dashed)", [{t: D.t, y: D.alt, colour: "#1f77b4"},
   {t: D.t, y: D.setpoint, colour: "#000", width: 0.8, dash: [6, 4]}]);
@@ -295,3 +265,4 @@ setIndex(0);
 R.ready = true;
 </script></body></html>
 """
+_PAGE = _PAGE.replace("@PLOT_JS@", PLOT_JS)  # the canvas kit shared with report.html

@@ -5,7 +5,8 @@ judgement), S = seed0 .. seed0 + N - 1. Local worker processes by default
 (``concurrent.futures``); with ``--scheduler tcp://host:8786`` the runs go to a Dask distributed
 cluster (``pip install 'smp-sitl[cluster]'``; every worker needs smp-sitl installed and the
 scenario file at the same path, and ``--out`` on a shared file system). Writes
-``OUT/sweep.json`` (per run and aggregate) and the paper-style figures ``OUT/fig*.png``.
+``OUT/sweep.json`` (per run and aggregate), the paper-style figures ``OUT/fig*.png`` and
+``OUT/report.html`` (per-seed verdicts, distributions, links to each run's replay.html).
 
 A run that did not reach its scenario's end (summary verdict ``incomplete``, e.g. a run stopped
 by Ctrl-C) is not passed: failure mode ``incomplete``. An ``--out`` that holds files is refused
@@ -87,6 +88,11 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--seed0", type=_nonneg_int, default=0, metavar="N", help="first seed (0)")
     p.add_argument("--timeout", type=float, default=None, metavar="WALL_S", help="per run")
     p.add_argument("--no-figures", action="store_true", help="skip the fig*.png")
+    p.add_argument(
+        "--no-report",
+        action="store_true",
+        help="skip report.html (per-seed verdicts, distributions, links to each run's replay)",
+    )
     p.add_argument("--run-plots", action="store_true", help="also each run's plots/*.png")
     p.add_argument(
         "--run-mcap",
@@ -339,6 +345,13 @@ def sweep_command(args: argparse.Namespace) -> int:
     )  # fmt: skip
     agg = doc["aggregate"]
     (out / "sweep.json").write_text(json.dumps(doc, indent=1) + "\n")
+    if not getattr(args, "no_report", False):
+        try:
+            from harness.study.report import write_report
+
+            write_report(doc, out)
+        except Exception as exc:  # the report is a convenience, as the figures are
+            print(f"sitl sweep: warning: report.html not written: {exc}", file=sys.stderr)
     print(f"sitl sweep: {sc.name}, {len(results)} runs in {out}", file=sys.stderr)
     print(format_report(agg), file=sys.stderr)
     return EXIT_OK
