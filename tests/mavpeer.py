@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -94,3 +95,22 @@ def start_vehicle_default_links(*extra: str) -> subprocess.Popen:
     """The vehicle with PX4 SITL's default links (sends to 127.0.0.1:14540 and :14550)."""
     cmd = [sys.executable, "-m", "harness.cli", "vehicle", *extra]
     return subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def stop_vehicle_counters(proc: subprocess.Popen) -> tuple[str, dict[str, int]]:
+    """SIGINT a ``sitl vehicle`` started with ``stderr=PIPE``; its stderr and the MAVLink
+    counters line it prints at exit (``sitl vehicle: mavlink counters: name=N ...``)."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = err.decode()
+    assert proc.returncode == 0, text
+    line = next(ln for ln in text.splitlines() if "mavlink counters:" in ln)
+    counters = {}
+    for kv in line.split("mavlink counters:", 1)[1].split():
+        k, _, v = kv.partition("=")
+        counters[k] = int(v)
+    return text, counters

@@ -9,12 +9,10 @@ MISSION_ACK with an error). The random version of this is tests/test_fuzz_tool.p
 from __future__ import annotations
 
 import math
-import signal
-import subprocess
 import time
 
 import pytest
-from mavpeer import Peer, start_vehicle
+from mavpeer import Peer, start_vehicle, stop_vehicle_counters
 
 NAN, INF = math.nan, math.inf
 ACCEPTED, DENIED, UNSUPPORTED = 0, 2, 3
@@ -55,24 +53,6 @@ def _ack(peer: Peer, command: int, seen: list | None = None):
         if time.monotonic() > deadline:
             break
     raise AssertionError(f"no COMMAND_ACK for {command} within 5 s")
-
-
-def _stop(proc: subprocess.Popen) -> tuple[str, dict[str, int]]:
-    """SIGINT, then the vehicle's stderr and its MAVLink counters line."""
-    proc.send_signal(signal.SIGINT)
-    try:
-        _, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    text = err.decode()
-    assert proc.returncode == 0, text
-    line = next(ln for ln in text.splitlines() if "mavlink counters:" in ln)
-    counters = {}
-    for kv in line.split("mavlink counters:", 1)[1].split():
-        k, _, v = kv.partition("=")
-        counters[k] = int(v)
-    return text, counters
 
 
 def test_hostile_field_values_are_refused_counted_and_answered():
@@ -129,7 +109,7 @@ def test_hostile_field_values_are_refused_counted_and_answered():
         peer.send(mav.ping_encode(123, 77, 0, 0))
         peer.wait("PING", cond=lambda m: m.seq == 77)
     finally:
-        text, counters = _stop(proc)
+        text, counters = stop_vehicle_counters(proc)
         peer.close()
     assert "Traceback" not in text, text
     assert "handler_errors" not in counters

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import itertools
 import select
-import signal
 import socket
 import subprocess
 import sys
@@ -19,7 +18,7 @@ import threading
 import time
 
 import numpy as np
-from mavpeer import REPO, free_udp_port
+from mavpeer import REPO, free_udp_port, stop_vehicle_counters
 from pymavlink.dialects.v20 import common as mavlink
 
 from harness.mavlink.links import MAX_JUNK_PEERS, MAX_PEERS, UdpInLink
@@ -165,17 +164,8 @@ def test_vehicle_udpin_client_keeps_its_link_under_a_junk_flood():
         assert attack_rate >= 0.7 * quiet_rate, (quiet_rate, attack_rate)
         assert _max_gap(attacked, t1, t2) < 0.5
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            _, err = proc.communicate(timeout=30)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+        _text, counters = stop_vehicle_counters(proc)
         client.sock.close()
-    text = err.decode()
-    assert proc.returncode == 0, text
-    line = next(ln for ln in text.splitlines() if "mavlink counters:" in ln)
-    counters = dict(kv.split("=") for kv in line.split("mavlink counters:")[1].split())
-    assert int(counters["link_junk_datagrams"]) > 0.5 * flood.sent
-    assert int(counters["link_junk_peers_evicted"]) > 0
+    assert counters["link_junk_datagrams"] > 0.5 * flood.sent
+    assert counters["link_junk_peers_evicted"] > 0
     assert "link_peers_refused" not in counters
