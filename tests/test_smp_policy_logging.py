@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -95,3 +96,18 @@ def test_seed_defaults_to_the_runs_seed(monkeypatch):
     assert build(p.parse_args(["--seed", "3"])).cfg.seed == 3
     monkeypatch.delenv("SITL_SEED")
     assert build(p.parse_args([])).cfg.seed == 0
+
+
+def test_a_status_line_each_minute_with_the_mean_reward(capsys):
+    """A person watching a run sees it learn (issue 22, item 6): once per 60 s of vehicle time
+    fly smp says its phase, the mean reward over that minute, |W_out| and the height."""
+    cfg = SmpConfig(delay_steps=1, washout_steps=36, learning_s=200.0, testing_s=None, n_units=20)
+    pol = SmpPolicy(cfg)
+    rows = _fly(pol, 130 * 36)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "mean reward" in ln]
+    assert len(lines) == 2  # at 60 s and 120 s
+    first_minute = [r[2]["reward"] for r in rows if r[0] <= 60.0]
+    mean = sum(first_minute[:-1]) / len(first_minute[:-1])
+    assert lines[0].startswith("fly smp: [t=60 s] learning (EH): mean reward ")
+    assert f"mean reward {mean:+.2f} over the last 60 s" in lines[0]
+    assert re.search(r"\|W_out\| = \d\.\d{4}, height \d\.\d\d m$", lines[1]), lines[1]

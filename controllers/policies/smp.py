@@ -200,6 +200,8 @@ class SmpPolicy:
         self._state_rows: list[tuple[float, float, float, float]] = []
         self._n_steps = 0
         self._last_phase = BUMP_CODE
+        self._next_status_s = STATUS_EVERY_S
+        self._status_reward, self._status_steps = 0.0, 0
         self._reservoir: Reservoir | None = None  # drawn before the flight (bump: see _setup)
         self._setup()
 
@@ -391,10 +393,18 @@ class SmpPolicy:
             mod = float(prim.learner.modulator[0])
             w = _norm(prim.W_out)
         if phase != self._last_phase:
-            names = {0.0: "washout", 1.0: "learning (EH)", 2.0: "test (eta = 0)", 3.0: "done"}
-            if phase in names:
-                _say(f"[t={t_s:.1f} s] {names[phase]}: |W_out| = {w:.4f}, height {p:.2f} m")
+            if phase in _PHASE_NAMES:
+                _say(f"[t={t_s:.1f} s] {_PHASE_NAMES[phase]}: |W_out| = {w:.4f}, height {p:.2f} m")
             self._last_phase = phase
+        self._status_reward += reward
+        self._status_steps += 1
+        if t_s >= self._next_status_s:  # a person watching sees it learn, once a minute
+            self._next_status_s += STATUS_EVERY_S
+            mean = self._status_reward / self._status_steps
+            self._status_reward, self._status_steps = 0.0, 0
+            _say(f"[t={t_s:.0f} s] {_PHASE_NAMES.get(phase, 'delay bump')}: mean reward "
+                 f"{mean:+.2f} over the last {STATUS_EVERY_S:g} s, |W_out| = {w:.4f}, "
+                 f"height {p:.2f} m")  # fmt: skip
         signals = {
             "smp_phase": phase, "alt_sp_m": self.cfg.alt_sp_m, "smp_y": y, "smp_thrust": thrust,
             "reward": reward, "modulator": mod, "w_out_norm": w,
@@ -438,6 +448,12 @@ def _norm(w: np.ndarray) -> float:
     and correctly rounded square root, so the same bits."""
     flat = w.ravel(order="K")
     return math.sqrt(flat.dot(flat))
+
+
+#: the learner's phase codes (``smp_phase`` in the log) as fly says them
+_PHASE_NAMES = {0.0: "washout", 1.0: "learning (EH)", 2.0: "test (eta = 0)", 3.0: "done"}
+#: sim seconds between the learner's status lines (what ``sitl run`` shows while it learns)
+STATUS_EVERY_S = 60.0
 
 
 def _say(text: str) -> None:
