@@ -99,6 +99,15 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument(
         "--no-progress", action="store_true", help="no progress bar (sim time, real-time factor)"
     )
+    p.add_argument(
+        "--live",
+        action="store_true",
+        help="serve a live view of the run (pose, height plot, learner state) on "
+        "http://127.0.0.1:PORT/ (the URL is printed; PORT: a free one, or --live-port)",
+    )
+    p.add_argument(
+        "--live-port", type=int, metavar="PORT", help="port of the live view (implies --live)"
+    )
     p.set_defaults(func=run_command)
     return p
 
@@ -209,13 +218,27 @@ def run_command(
     paths = RunPaths(out)
     for stale in _run_files(paths):  # only there with --force (or a sweep's own seed dir)
         stale.unlink(missing_ok=True)
-    with stop_on_signals() as stop:
+    live = None
+    if getattr(args, "live", False) or getattr(args, "live_port", None) is not None:
+        from harness.runner.live import LivePortError, start_live
+
         try:
-            return _run(args, scenario, seed, paths, on_progress, on_evaluation, stop,
-                        launch_options)  # fmt: skip
-        except KeyboardInterrupt:
-            _err(f"aborted: no summary.json; the logs so far are in {paths.out_dir}")
-            return EXIT_ABORTED
+            live = start_live(scenario, paths, getattr(args, "live_port", None) or 0)
+        except LivePortError as exc:
+            _err(str(exc))
+            return EXIT_USAGE
+        on_progress = live.hook(on_progress)
+    try:
+        with stop_on_signals() as stop:
+            try:
+                return _run(args, scenario, seed, paths, on_progress, on_evaluation, stop,
+                            launch_options)  # fmt: skip
+            except KeyboardInterrupt:
+                _err(f"aborted: no summary.json; the logs so far are in {paths.out_dir}")
+                return EXIT_ABORTED
+    finally:
+        if live is not None:
+            live.close(paths.summary_json)
 
 
 def _run(
