@@ -1,0 +1,54 @@
+"""MAVLink numbers the simulated autopilot uses (results, landed states, system states,
+severities, commands, SET_ATTITUDE_TARGET type-mask bits) and PX4's body-rate limits.
+
+Plain ints, not pymavlink enums: the commander's hot path compares them every tick. Shared by
+:mod:`.commander` and its mixins (:mod:`.arming`, :mod:`.mode_switching`, :mod:`.mode_output`,
+:mod:`.setpoint_input`).
+"""
+
+import math
+
+# MAV_RESULT
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_TEMPORARILY_REJECTED = 1
+MAV_RESULT_DENIED = 2
+MAV_RESULT_UNSUPPORTED = 3
+MAV_RESULT_FAILED = 4
+
+# MAV_LANDED_STATE
+LANDED_UNDEFINED = 0
+LANDED_ON_GROUND = 1
+LANDED_IN_AIR = 2
+LANDED_TAKEOFF = 3
+LANDED_LANDING = 4
+
+# MAV_STATE
+MAV_STATE_STANDBY = 3
+MAV_STATE_ACTIVE = 4
+MAV_STATE_CRITICAL = 5
+MAV_STATE_POWEROFF = 7
+
+# MAV_SEVERITY
+SEV_EMERGENCY = 0
+SEV_CRITICAL = 2
+SEV_WARNING = 4
+SEV_NOTICE = 5
+SEV_INFO = 6
+
+# MAV_CMD
+CMD_NAV_LAND = 21
+CMD_NAV_TAKEOFF = 22
+CMD_DO_SET_MODE = 176
+CMD_COMPONENT_ARM_DISARM = 400
+CMD_INJECT_FAILURE = 420
+FORCE_MAGIC = 21196
+
+# ATTITUDE_TARGET_TYPEMASK
+TM_ROLL_RATE_IGNORE = 1
+TM_PITCH_RATE_IGNORE = 2
+TM_YAW_RATE_IGNORE = 4
+TM_THROTTLE_IGNORE = 64
+TM_ATTITUDE_IGNORE = 128
+
+MAX_ROLLPITCH_RATE_RADPS = math.radians(220.0)  # PX4 MC_ROLLRATE_MAX / MC_PITCHRATE_MAX
+MAX_YAW_RATE_RADPS = math.radians(200.0)  # PX4 MC_YAWRATE_MAX
