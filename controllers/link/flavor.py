@@ -169,7 +169,7 @@ class AutopilotFlavor(ABC):
             return None
         idle = self.params.values.get(DEADBAND_PARAM)
         source = f"{self.HOVER_PARAM} {hover:g}" + (
-            f", {DEADBAND_PARAM} {idle:g}" if idle is not None else ", no dead band"
+            f" and {DEADBAND_PARAM} {idle:g}" if idle is not None else " (no dead band)"
         )
         try:
             return ThrustModel(hover_norm=hover, idle_norm=idle or 0.0, source=source)

@@ -168,8 +168,9 @@ class PhaseMachine:
             )
             return
         configure(model)
-        self.event(f"thrust model: hover {model.hover_norm:g}, dead band {model.idle_norm:g} "
-                   f"({model.source})")  # fmt: skip
+        # no commas: the CSV log's event column keeps one event per ";"-separated part
+        self.event(f"thrust model: hover {model.hover_norm:g} dead band {model.idle_norm:g} "
+                   f"from {model.source}")  # fmt: skip
 
     def _arming_gate(self, est: Estimate) -> str | None:
         if not getattr(self.cfg.state_source, "ready", True):
