@@ -81,7 +81,7 @@ def test_guid_options_bit3_set_flies():
     assert f.preflight_problem() is None and f.refusal() is None
     assert "raw thrust" in f.pop_notes()[0]
     model = f.thrust_model()
-    assert (model.hover_norm, model.idle_norm) == (0.39, 0.0) and "no dead band" in model.source
+    assert (model.hover_norm, model.idle_norm) == (0.39, 0.0) and "(no dead band)" in model.source
 
 
 def test_thrust_model_of_our_vehicle_is_the_reference():
