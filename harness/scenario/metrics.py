@@ -11,63 +11,35 @@ Two layers:
 
 A metric that cannot be computed (no samples in the window, a column missing from the log, a
 vehicle that never took off) returns ``nan``; a criterion over ``nan`` fails with that reason.
+
+The data types live in :mod:`harness.scenario.run_data` and the CSV reader in
+:mod:`harness.scenario.csv_columns`; every name this module had before the split is still
+importable from here.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import math
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from itertools import repeat
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-# --------------------------------------------------------------------------------------------
-# Setpoint schedule
+from harness.scenario.csv_columns import (
+    CsvColumns,
+    _column_array,
+    _split_rows,
+    _split_table,
+    read_csv_columns,
+)
+from harness.scenario.run_data import MissingData, RunData, SetpointSchedule
 
-
-@dataclass(frozen=True)
-class SetpointSchedule:
-    """Piecewise-constant setpoints: entry *i* holds from ``t_s[i]`` until ``t_s[i + 1]``."""
-
-    t_s: np.ndarray
-    alt_m: np.ndarray
-    north_m: np.ndarray
-    east_m: np.ndarray
-
-    @classmethod
-    def constant(cls, alt_m: float, north_m: float = 0.0, east_m: float = 0.0) -> SetpointSchedule:
-        return cls.from_rows([(0.0, alt_m, north_m, east_m)])
-
-    @classmethod
-    def from_rows(cls, rows: Sequence[tuple[float, float, float, float]]) -> SetpointSchedule:
-        arr = np.asarray(rows, dtype=float).reshape(-1, 4)
-        if arr.shape[0] == 0:
-            raise ValueError("a setpoint schedule needs at least one entry")
-        return cls(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
-
-    def _index(self, times_s: np.ndarray) -> np.ndarray:
-        # sample times are sums of physics steps (19.99999999 for the tick at 20 s): a little
-        # slack so that a setpoint change lands on the tick it was meant for
-        t = np.asarray(times_s, dtype=float) + 1e-6
-        idx = np.searchsorted(self.t_s, t, side="right") - 1
-        return np.clip(idx, 0, len(self.t_s) - 1)
-
-    def at(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(alt_m, north_m, east_m) in force at each time."""
-        i = self._index(times_s)
-        return self.alt_m[i], self.north_m[i], self.east_m[i]
-
-    def to_json(self) -> list[dict[str, float]]:
-        return [
-            {"t_s": float(t), "alt_m": float(a), "north_m": float(n), "east_m": float(e)}
-            for t, a, n, e in zip(self.t_s, self.alt_m, self.north_m, self.east_m, strict=True)
-        ]
-
+#: re-exported: every name this module had before the split (the runner and tests import them)
+__all__ = [
+    "CsvColumns", "MissingData", "RunData", "SetpointSchedule", "_column_array", "_split_rows",
+    "_split_table", "read_csv_columns",
+]  # fmt: skip
 
 # --------------------------------------------------------------------------------------------
 # Pure array functions
@@ -135,195 +107,6 @@ def overshoot(err: np.ndarray) -> float:
     if direction == 0:
         return max_abs(err)
     return float(max(0.0, np.max(direction * err)))
-
-
-# --------------------------------------------------------------------------------------------
-# Run data
-
-
-class MissingData(Exception):  # noqa: N818 - internal signal, becomes a nan with a reason
-    """A metric needs a column the log does not have."""
-
-
-@dataclass
-class RunData:
-    """What the metrics see: truth columns, the setpoint schedule, optionally the controller log.
-
-    Numeric CSV columns are float arrays; columns with any non-numeric entry stay string arrays.
-    """
-
-    truth: dict[str, np.ndarray]
-    setpoints: SetpointSchedule
-    duration_s: float
-    controller: dict[str, np.ndarray] | None = None
-    #: what setpoint altitudes mean: "agl" = height of the CG above ground (truth ``agl_m``, what
-    #: ``fly pid --setpoint-alt`` holds), "origin" = up from the start point (truth ``alt_m``)
-    alt_reference: str = "agl"
-    #: ``step_latency.csv`` written by the vehicle (``time_s``, ``step_latency_ms``): wall time
-    #: from each telemetry burst to the controller's answer, a fallback for controllers that do
-    #: not log their own step latency
-    vehicle_latency: dict[str, np.ndarray] | None = None
-
-    def column(self, *names: str) -> np.ndarray:
-        for name in names:
-            if name in self.truth:
-                return self.truth[name]
-        raise MissingData(f"truth log has no column {' / '.join(names)}")
-
-    def numeric(self, *names: str) -> np.ndarray:
-        col = self.column(*names)
-        if col.dtype.kind not in "fiub":
-            raise MissingData(f"truth column {names[0]} is not numeric")
-        return col.astype(float)
-
-    @property
-    def t_s(self) -> np.ndarray:
-        return self.numeric("time_s", "t_s")
-
-    def alt_m(self) -> np.ndarray:
-        """The altitude the setpoints refer to (see ``alt_reference``)."""
-        if self.alt_reference == "agl" and "agl_m" in self.truth:
-            return self.numeric("agl_m")
-        if "alt_m" in self.truth:
-            return self.numeric("alt_m")
-        return -self.numeric("down_m")
-
-    def airborne(self) -> np.ndarray:
-        if "on_ground" in self.truth:
-            return self.numeric("on_ground") < 0.5
-        return self.numeric("agl_m") > 0.05
-
-
-def read_csv_columns(path: Path) -> Mapping[str, np.ndarray]:
-    """Read a CSV with a header into ``{column: array}``; tolerates a truncated last line.
-
-    A column is a float array when every entry is a number or empty (empty -> nan), else a
-    string array. The result is a read-only mapping (:class:`CsvColumns`) that converts a column
-    when it is first read: a 680 s run's truth.csv has ~25k rows x 35 columns, of which the
-    metrics and criteria read a handful.
-    """
-    with open(path, newline="") as fh:
-        text = fh.read()
-    table = _split_table(text)
-    if table is not None:
-        return table
-    rows = _split_rows(text)
-    if not rows:
-        return {}
-    header = [h.strip() for h in rows[0]]
-    width = len(header)
-    return CsvColumns(header, [r for r in rows[1:] if len(r) == width])
-
-
-def _split_table(text: str) -> CsvColumns | None:
-    """The fast path of :func:`read_csv_columns` for a log as we write it: two or more columns,
-    no quotes, ``\\n`` line ends, no blank line, every row as wide as the header (a last line
-    cut off mid-row is dropped, as there). One ``split`` of the whole text, a column is then a
-    slice: half the time of splitting row by row. ``None`` for anything else (the general path
-    reads it)."""
-    if not text or '"' in text or "\0" in text or "\r" in text:
-        return None
-    lines = text.split("\n")
-    header = [h.strip() for h in lines[0].split(",")]
-    body = lines[1:]
-    if body and body[-1] == "":
-        body.pop()  # the final newline
-    commas = len(header) - 1
-    if commas < 1:
-        return None  # a blank line is then a row of one empty field: the general path drops it
-    if body and body[-1].count(",") != commas:
-        body.pop()  # a truncated last line
-    counts = list(map(str.count, body, repeat(",", len(body))))
-    if counts.count(commas) != len(counts):
-        return None
-    flat = ",".join(body).split(",") if body else []
-    return CsvColumns(header, flat=flat)
-
-
-def _split_rows(text: str) -> list[list[str]]:
-    """The rows of a CSV text as :func:`csv.reader` gives them (blank lines are ``[]``).
-
-    Our own logs never quote a field: without a quote character a row is ``line.split(",")``,
-    several times faster than the csv module; anything with quotes goes through it.
-    """
-    lines = io.StringIO(text, newline="")
-    if '"' in text or "\0" in text:
-        return list(csv.reader(lines))
-    rows = []
-    for line in lines:
-        line = line.rstrip("\r\n")
-        rows.append(line.split(",") if line else [])
-    return rows
-
-
-class CsvColumns(Mapping[str, np.ndarray]):
-    """Read-only ``{column: array}`` of a CSV whose columns are converted on first access.
-
-    Conversion (:func:`_column_array`) is the same as converting every column up front; a
-    duplicate column name means the last such column, as in a dict built column by column.
-    The table is either ``rows`` (lists of fields) or ``flat``: all fields row after row, every
-    row as wide as the header. ``name in columns`` converts nothing.
-    """
-
-    def __init__(
-        self,
-        header: Sequence[str],
-        rows: list[list[str]] | None = None,
-        *,
-        flat: list[str] | None = None,
-    ) -> None:
-        if (rows is None) == (flat is None):
-            raise ValueError("CsvColumns needs either rows or flat")
-        self._index = {name: j for j, name in enumerate(header)}
-        self._width = len(header)
-        self._rows = rows
-        self._flat = flat
-        self._arrays: dict[str, np.ndarray] = {}
-
-    @property
-    def n_rows(self) -> int:
-        if self._rows is not None:
-            return len(self._rows)
-        return len(self._flat or ()) // max(self._width, 1)
-
-    def _raw(self, j: int) -> list[str]:
-        if self._flat is not None:
-            return self._flat[j :: self._width]
-        return [r[j] for r in self._rows or ()]
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        arr = self._arrays.get(name)
-        if arr is None:
-            arr = self._arrays[name] = _column_array(self._raw(self._index[name]))
-        return arr
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._index
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._index)
-
-    def __len__(self) -> int:
-        return len(self._index)
-
-    def __repr__(self) -> str:
-        return f"CsvColumns({list(self._index)}, {self.n_rows} rows)"
-
-
-def _column_array(raw: list[str]) -> np.ndarray:
-    """One CSV column: floats (empty entries nan) if every entry converts, else strings.
-
-    ``map(float, ...)`` converts in C; only a column with an empty or non-numeric entry takes
-    the per-entry path.
-    """
-    try:
-        return np.fromiter(map(float, raw), dtype=float, count=len(raw))
-    except ValueError:
-        pass
-    try:
-        return np.array([float(v) if v != "" else math.nan for v in raw], dtype=float)
-    except ValueError:
-        return np.array(raw, dtype=str)
 
 
 # --------------------------------------------------------------------------------------------
