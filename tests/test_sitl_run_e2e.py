@@ -36,6 +36,12 @@ def run_scenario(scenario: Path, out: Path, plots: bool = False, **hooks) -> int
     return run_command(run_args(scenario, out, no_plots=not plots), **hooks)
 
 
+def plt_imread(path: Path) -> np.ndarray:
+    from matplotlib.image import imread
+
+    return imread(path)
+
+
 def test_sitl_run_pid_hover_passes(tmp_path):
     out = tmp_path / "run"
     proc = sitl_run(PID_HOVER, out, timeout=240, cwd=tmp_path)
@@ -47,6 +53,14 @@ def test_sitl_run_pid_hover_passes(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["passed"] is True and all(c["verdict"] == "pass" for c in s["criteria"])
     assert s["sim_time_s"] == pytest.approx(90.0, abs=0.05)
+    # the one picture to open first: listed, the figure's size, not blank, the phases shaded
+    assert s["files"]["overview"] == "overview.png"
+    image = plt_imread(out / "overview.png")
+    assert image.shape[1] == 1000 and image.shape[0] > 300
+    rgb = image[..., :3].reshape(-1, 3)
+    assert (rgb < 0.5).any(axis=1).mean() > 0.01, "overview.png is (nearly) blank"
+    flying = np.array([0xF1, 0xD6, 0xEF]) / 255  # the shade of the session's 'flying' phase
+    assert (np.abs(rgb - flying).max(axis=1) < 0.03).mean() > 0.2
     assert s["exit_codes"]["vehicle"] == 0
     # fly left by itself on the vehicle's POWEROFF heartbeat: no SIGINT from the runner
     assert s["processes"]["controller"]["stopped_by"] is None

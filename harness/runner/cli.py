@@ -23,6 +23,7 @@ from typing import Any
 
 from harness.runner.launcher import LaunchError, ProgressHook, RunPaths, StopRequest, launch
 from harness.runner.outdir import OutDirInUseError, check_free, claim_new_dir
+from harness.runner.overview import criteria_title, write_overview
 from harness.runner.plots import write_plots
 from harness.runner.recording import (
     Evaluation,
@@ -280,9 +281,27 @@ def _run(
     write_views(scenario, paths, evaluation, mcap=getattr(args, "mcap", True),
                 replay=not getattr(args, "no_replay", False))  # fmt: skip
     summary = build_summary(scenario, seed, paths, result, evaluation, plots, started)
+    if not getattr(args, "no_plots", False) and evaluation.data is not None:
+        _write_overview(evaluation, scenario, paths, summary)
     write_summary(paths, summary)
     _report(summary, paths)
     return EXIT_CODES[summary["verdict"]]
+
+
+def _write_overview(
+    evaluation: Evaluation, scenario: Scenario, paths: RunPaths, summary: dict[str, Any]
+) -> None:
+    """overview.png, titled with the verdict and every criterion's; listed in the summary."""
+    verdict = {"pass": "PASSED", "fail": "FAILED"}.get(summary["verdict"], "INCOMPLETE")
+    title = criteria_title(scenario.name, verdict, summary["criteria"])
+    try:
+        events = [e.to_json() for e in scenario.events]
+        path = write_overview(evaluation.data, paths.out_dir / "overview.png", events, title)
+    except Exception as exc:  # a picture is a convenience, never a failure
+        print(f"sitl run: warning: overview.png not written: {exc}", file=sys.stderr)
+        return
+    if path is not None:
+        summary["files"]["overview"] = path.name
 
 
 def _report(summary: dict, paths: RunPaths) -> None:
