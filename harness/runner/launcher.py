@@ -15,24 +15,49 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
-import os
 import queue
 import re
 import signal
-import socket
 import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import IO, Any
 
+from harness.runner.command_lines import (
+    VehicleOptions,
+    add_camera_stream,
+    controller_argv,
+    default_timeout_s,
+    free_udp_port,
+    udp_port_bound,
+    vehicle_argv,
+)
 from harness.runner.console import RunConsole
 from harness.runner.forkserver import ForkedProcess, ForkServer, child_env
+from harness.runner.outcome import (
+    PROGRESS_PERIOD_S,
+    LaunchError,
+    LaunchResult,
+    ProcessOutcome,
+    StopRequest,
+    _classify_controller_exit,
+    _describe_exit,
+    _report_failure,
+    last_line,
+)
+from harness.runner.run_paths import RunPaths
 from harness.scenario.schema import Event, Scenario
+
+#: re-exported: the names this module had before the split (callers and tests import them here)
+__all__ = [
+    "PROGRESS_PERIOD_S", "PROGRESS_RE", "SIGNALS", "LaunchError", "LaunchResult", "Process",
+    "ProcessOutcome", "ProgressHook", "RunHandles", "RunPaths", "StopRequest", "VehicleOptions",
+    "add_camera_stream", "controller_argv", "default_timeout_s", "free_udp_port", "last_line",
+    "launch", "udp_port_bound", "vehicle_argv",
+]  # fmt: skip
 
 #: a run's process: exec'd (``sitl run``) or forked by a :class:`ForkServer` (``sitl sweep``)
 Process = subprocess.Popen | ForkedProcess
@@ -40,243 +65,7 @@ Process = subprocess.Popen | ForkedProcess
 PROGRESS_RE = re.compile(
     r"^progress t_s=([-+0-9.eE]+) rtf=([-+0-9.eEinfa]+)(?: agl_m=([-+0-9.eEinfa]+))?\s*$"
 )
-#: the vehicle prints a progress line every this many seconds of simulation time
-PROGRESS_PERIOD_S = 1.0
 SIGNALS = {"KILL": signal.SIGKILL, "TERM": signal.SIGTERM, "INT": signal.SIGINT}
-
-
-@dataclass(frozen=True)
-class RunPaths:
-    out_dir: Path
-
-    @property
-    def truth_csv(self) -> Path:
-        return self.out_dir / "truth.csv"
-
-    @property
-    def step_latency_csv(self) -> Path:
-        """Written by the vehicle beside truth.csv in lockstep runs (harness/events/engine.py)."""
-        return self.truth_csv.with_name("step_latency.csv")
-
-    @property
-    def controller_csv(self) -> Path:
-        return self.out_dir / "controller.csv"
-
-    @property
-    def tlog(self) -> Path:
-        return self.out_dir / "vehicle.tlog"
-
-    @property
-    def vehicle_log(self) -> Path:
-        return self.out_dir / "vehicle.log"
-
-    @property
-    def controller_log(self) -> Path:
-        return self.out_dir / "controller.log"
-
-    @property
-    def setpoints_json(self) -> Path:
-        return self.out_dir / "setpoints.json"
-
-    @property
-    def summary_json(self) -> Path:
-        return self.out_dir / "summary.json"
-
-    @property
-    def plots_dir(self) -> Path:
-        return self.out_dir / "plots"
-
-    @property
-    def mcap(self) -> Path:
-        """Written after the run from its logs (harness/runner/mcap_log.py)."""
-        return self.out_dir / "run.mcap"
-
-    @property
-    def replay_html(self) -> Path:
-        """Written after the run from its logs (harness/runner/replay.py)."""
-        return self.out_dir / "replay.html"
-
-
-@dataclass
-class ProcessOutcome:
-    name: str
-    argv: list[str]
-    pid: int | None = None
-    returncode: int | None = None
-    stopped_by: str | None = None  # None (exited by itself), "runner", "event", "timeout"
-    failed: bool = False
-    note: str = ""
-    last_line: str = ""
-    """The last line the process printed, kept when it failed: its own verdict (``fly: done
-    (FAILED): SAFETY: ...``) or an exception's, without opening the log."""
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "argv": self.argv,
-            "pid": self.pid,
-            "exit_code": self.returncode,
-            "stopped_by": self.stopped_by,
-            "failed": self.failed,
-            **({"note": self.note} if self.note else {}),
-            **({"last_line": self.last_line} if self.last_line else {}),
-        }
-
-
-@dataclass
-class LaunchResult:
-    controller: ProcessOutcome
-    vehicle: ProcessOutcome
-    port: int
-    wall_time_s: float = 0.0
-    sim_time_s: float = 0.0
-    vehicle_rtf: float | None = None
-    timed_out: bool = False
-    stopped_by_signal: str | None = None
-    """The signal (``"SIGTERM"``) on which the runner ended the run before its end, if any."""
-    fired_events: list[dict[str, Any]] = field(default_factory=list)
-    failures: list[str] = field(default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        return not self.failures
-
-
-@dataclass(frozen=True)
-class VehicleOptions:
-    """How the runner starts ``sitl vehicle`` beyond what the scenario says: a caller's choices
-    that change neither the physics nor the protocol (``sitl sweep`` sets them per machine).
-
-    ``lockstep_spin_wall_s``: the vehicle's ``--lockstep-spin`` [s of wall time] (``None``: its
-    own default). ``tlog``: record ``vehicle.tlog`` (every MAVLink frame in and out); a sweep
-    leaves it out, since any of its runs is reproduced bit for bit by ``sitl run --seed N``.
-    """
-
-    lockstep_spin_wall_s: float | None = None
-    tlog: bool = True
-
-    def __post_init__(self) -> None:
-        spin = self.lockstep_spin_wall_s
-        if spin is not None and not (isinstance(spin, int | float) and 0.0 <= spin < math.inf):
-            raise ValueError(
-                f"lockstep_spin_wall_s must be a finite number >= 0 or None, got {spin!r}"
-            )
-
-
-class StopRequest:
-    """A request to end a run before its scenario's end, set from a signal handler.
-
-    Only a flag: the launcher polls it in its loop and stops the vehicle as its own end does
-    (SIGINT: it closes truth.csv and sends its POWEROFF heartbeat, on which ``fly`` ends), so the
-    partial logs are complete up to the stop and the run can be judged incomplete.
-    """
-
-    def __init__(self) -> None:
-        self.signal_name: str | None = None
-
-    def request(self, signal_name: str) -> None:
-        if self.signal_name is None:
-            self.signal_name = signal_name
-
-    @property
-    def requested(self) -> bool:
-        return self.signal_name is not None
-
-
-class LaunchError(Exception):
-    """The run could not be started (e.g. the controller never bound its port)."""
-
-
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port nobody uses right now (the controller binds it a moment later)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
-
-
-def udp_port_bound(port: int, host: str = "127.0.0.1") -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind((host, port))
-        except OSError:
-            return True
-        return False
-
-
-def controller_argv(
-    scenario: Scenario, port: int, paths: RunPaths, python: str = sys.executable
-) -> list[str]:
-    """The controller command line: ``fly ...`` becomes ``python -m controllers.cli ...``."""
-    cmd = list(scenario.controller.command)
-    if cmd[0] == "fly":
-        cmd = [python, "-m", "controllers.cli", *cmd[1:]]
-    cmd += [
-        "--connect", f"udpin://127.0.0.1:{port}",
-        "--log", str(paths.controller_csv),
-        # the vehicle ends the run; the controller must not land before it does
-        "--duration", f"{scenario.duration_s + 5.0:g}",
-    ]  # fmt: skip
-    if scenario.controller.schedule_flag:
-        cmd += [scenario.controller.schedule_flag, str(paths.setpoints_json)]
-    return cmd
-
-
-def vehicle_argv(
-    scenario: Scenario,
-    port: int,
-    paths: RunPaths,
-    seed: int,
-    python: str = sys.executable,
-    prefix: list[str] | None = None,
-    options: VehicleOptions | None = None,
-) -> list[str]:
-    """``sitl vehicle`` with the scenario's settings and the runner's ``options`` (``prefix``
-    replaces ``python -m harness.cli vehicle``, for tests with a stand-in vehicle)."""
-    v = scenario.vehicle
-    options = options or VehicleOptions()
-    cmd = [
-        *(prefix or [python, "-m", "harness.cli", "vehicle"]),
-        "--aircraft", v.aircraft,
-        "--clock", v.clock,
-        "--seed", str(seed),
-        "--physics-hz", f"{v.physics_hz:g}",
-        "--control-hz", f"{v.control_hz:g}",
-        "--mavlink", f"udpout://127.0.0.1:{port}",
-        "--duration", f"{scenario.duration_s:g}",
-        "--truth-csv", str(paths.truth_csv),
-        *(("--tlog", str(paths.tlog)) if options.tlog else ()),
-        "--progress",
-    ]  # fmt: skip
-    if v.clock == "lockstep":
-        # hold tick 0 for the controller (deterministic from the start); free-running phases
-        # (controller lost) as fast as possible
-        cmd += ["--lockstep-start", "wait", "--speed", "0"]
-        if options.lockstep_spin_wall_s is not None:
-            cmd += ["--lockstep-spin", f"{options.lockstep_spin_wall_s:g}"]
-    else:
-        cmd += ["--speed", f"{v.speed:g}"]
-    if v.noise_free:
-        cmd.append("--noise-free")
-    if v.flavor != "px4":
-        # only our run's private link: no ArduCopter-SITL default TCP 5760 (runs side by side)
-        cmd += ["--flavor", v.flavor, "--no-default-link"]
-    for name, value in v.params.items():
-        cmd += ["--param", f"{name}={value:g}"]
-    if any(e.handled_by == "vehicle" for e in scenario.events):
-        if scenario.path is None:  # the vehicle reads its events from the file
-            raise LaunchError(
-                f"scenario {scenario.name!r} has vehicle-executed events but no file path: "
-                "load it with load_scenario(PATH) so `sitl vehicle --scenario` can read them"
-            )
-        cmd += ["--scenario", str(scenario.path)]
-    return cmd
-
-
-def default_timeout_s(scenario: Scenario) -> float:
-    if scenario.timeout_wall_s is not None:
-        return scenario.timeout_wall_s
-    if scenario.vehicle.clock == "lockstep":
-        return 60.0 + scenario.duration_s
-    return 60.0 + 1.5 * scenario.duration_s / scenario.vehicle.speed
 
 
 def _stop(proc: Process, grace_s: float) -> str | None:
@@ -586,107 +375,6 @@ def launch(
         veh_log.close()
         result.wall_time_s = time.perf_counter() - wall_start
     return result
-
-
-def add_camera_stream(
-    scenario: Scenario, ctl_argv: list[str], veh_argv: list[str], avoid_port: int
-) -> int | None:
-    """Vision scenarios (``--state-source vision`` in the controller command, no ``--camera``):
-    a free port for the simulated camera's stream, ``--camera udpin://`` for the controller,
-    ``--camera-out udpout://`` for the vehicle, and ``NAME.camera.toml`` beside the scenario
-    file as ``--camera-config`` if it exists. Returns the camera port."""
-    cmd = list(scenario.controller.command)
-    vision = "--state-source=vision" in cmd or any(
-        cmd[i] == "--state-source" and cmd[i + 1] == "vision" for i in range(len(cmd) - 1)
-    )
-    if not vision or any(a == "--camera" or a.startswith("--camera=") for a in cmd):
-        return None
-    cam_port = free_udp_port()
-    while cam_port == avoid_port:
-        cam_port = free_udp_port()
-    ctl_argv += ["--camera", f"udpin://127.0.0.1:{cam_port}"]
-    veh_argv += ["--camera-out", f"udpout://127.0.0.1:{cam_port}"]
-    if scenario.path is not None:
-        side = Path(scenario.path).with_suffix(".camera.toml")
-        if side.is_file():
-            veh_argv += ["--camera-config", str(side)]
-    return cam_port
-
-
-def _classify_controller_exit(
-    ctl: ProcessOutcome,
-    result: LaunchResult,
-    paths: RunPaths,
-    exit_s: float,
-    link_cut_s: float,
-    event_exit: bool,
-    vehicle_ended: bool,
-    duration_s: float,
-) -> None:
-    """What a controller's own exit means, once the vehicle is done too.
-
-    Expected: after a runner event that ends it, or after the vehicle cut the link. An exit at
-    the vehicle's end (seen within the last progress period, ``fly`` heeds the POWEROFF
-    HEARTBEAT) is never a process failure; a non-zero code there is the controller's own verdict
-    on its session, kept in the note. Anything else non-zero, or death by a signal, is a failure.
-    """
-    code = ctl.returncode
-    if event_exit:
-        ctl.stopped_by = "event"
-        return
-    if exit_s >= link_cut_s - 1e-9:
-        ctl.stopped_by = "event"
-        ctl.note = f"exited after the link outage at {link_cut_s:g} s"
-        return
-    if code == 0:
-        return
-    how = _describe_exit(code)
-    at_end = vehicle_ended and exit_s >= duration_s - PROGRESS_PERIOD_S - 1e-9
-    if at_end and code is not None and code > 0:
-        ctl.note = f"{how} at the vehicle's end (its verdict on the session: see its log)"
-        return
-    ctl.failed = True
-    ctl.note = f"{how} at about t={exit_s:.1f} s sim"
-    _report_failure(
-        result, ctl, f"controller {how} mid-run at about t={exit_s:.1f} s sim", paths.controller_log
-    )
-
-
-def _report_failure(result: LaunchResult, proc: ProcessOutcome, what: str, log: Path) -> None:
-    """A process failure in the run's failures, with the process's last line (its own verdict,
-    or an exception's) kept in its outcome and quoted, and the log that has the rest."""
-    proc.last_line = last_line(log)
-    said = f'; its last line: "{proc.last_line}"' if proc.last_line else ""
-    result.failures.append(f"{what}{said} (see {log})")
-
-
-def last_line(path: Path, max_chars: int = 240, tail_bytes: int = 4096) -> str:
-    """The last non-empty line of a log file (shortened to ``max_chars``); "" if there is none
-    or the file cannot be read."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(0, os.SEEK_END)
-            f.seek(max(0, f.tell() - tail_bytes))
-            tail = f.read().decode("utf-8", "replace")
-    except OSError:
-        return ""
-    lines = [ln.strip() for ln in tail.splitlines() if ln.strip()]
-    if not lines:
-        return ""
-    line = lines[-1]
-    return line if len(line) <= max_chars else line[: max_chars - 3] + "..."
-
-
-def _describe_exit(code: int | None) -> str:
-    if code is None:
-        return "did not exit"
-    if code < 0:
-        try:
-            name = signal.Signals(-code).name
-        except ValueError:
-            name = f"signal {-code}"
-        return f"was killed by {name}"
-    return f"exited with code {code}"
 
 
 def _fire(ev: Event, phase: str, proc: Process, t_s: float, result: LaunchResult) -> bool:

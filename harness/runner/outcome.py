@@ -1,0 +1,162 @@
+"""What a run's two ends did: each one's outcome (:class:`ProcessOutcome`), the run's
+(:class:`LaunchResult`), a caller's request to stop early (:class:`StopRequest`), and what an
+end means once the run is over (a controller's exit mid-run, at the vehicle's end, after a link
+cut). Shared by the two-process launcher and the in-process one, so that both judge alike.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from harness.runner.run_paths import RunPaths
+
+#: the vehicle prints a progress line every this many seconds of simulation time
+PROGRESS_PERIOD_S = 1.0
+
+
+@dataclass
+class ProcessOutcome:
+    name: str
+    argv: list[str]
+    pid: int | None = None
+    returncode: int | None = None
+    stopped_by: str | None = None  # None (exited by itself), "runner", "event", "timeout"
+    failed: bool = False
+    note: str = ""
+    last_line: str = ""
+    """The last line the process printed, kept when it failed: its own verdict (``fly: done
+    (FAILED): SAFETY: ...``) or an exception's, without opening the log."""
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "argv": self.argv,
+            "pid": self.pid,
+            "exit_code": self.returncode,
+            "stopped_by": self.stopped_by,
+            "failed": self.failed,
+            **({"note": self.note} if self.note else {}),
+            **({"last_line": self.last_line} if self.last_line else {}),
+        }
+
+
+@dataclass
+class LaunchResult:
+    controller: ProcessOutcome
+    vehicle: ProcessOutcome
+    port: int
+    wall_time_s: float = 0.0
+    sim_time_s: float = 0.0
+    vehicle_rtf: float | None = None
+    timed_out: bool = False
+    stopped_by_signal: str | None = None
+    """The signal (``"SIGTERM"``) on which the runner ended the run before its end, if any."""
+    fired_events: list[dict[str, Any]] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+
+class StopRequest:
+    """A request to end a run before its scenario's end, set from a signal handler.
+
+    Only a flag: the launcher polls it in its loop and stops the vehicle as its own end does
+    (SIGINT: it closes truth.csv and sends its POWEROFF heartbeat, on which ``fly`` ends), so the
+    partial logs are complete up to the stop and the run can be judged incomplete.
+    """
+
+    def __init__(self) -> None:
+        self.signal_name: str | None = None
+
+    def request(self, signal_name: str) -> None:
+        if self.signal_name is None:
+            self.signal_name = signal_name
+
+    @property
+    def requested(self) -> bool:
+        return self.signal_name is not None
+
+
+class LaunchError(Exception):
+    """The run could not be started (e.g. the controller never bound its port)."""
+
+
+def _classify_controller_exit(
+    ctl: ProcessOutcome,
+    result: LaunchResult,
+    paths: RunPaths,
+    exit_s: float,
+    link_cut_s: float,
+    event_exit: bool,
+    vehicle_ended: bool,
+    duration_s: float,
+) -> None:
+    """What a controller's own exit means, once the vehicle is done too.
+
+    Expected: after a runner event that ends it, or after the vehicle cut the link. An exit at
+    the vehicle's end (seen within the last progress period, ``fly`` heeds the POWEROFF
+    HEARTBEAT) is never a process failure; a non-zero code there is the controller's own verdict
+    on its session, kept in the note. Anything else non-zero, or death by a signal, is a failure.
+    """
+    code = ctl.returncode
+    if event_exit:
+        ctl.stopped_by = "event"
+        return
+    if exit_s >= link_cut_s - 1e-9:
+        ctl.stopped_by = "event"
+        ctl.note = f"exited after the link outage at {link_cut_s:g} s"
+        return
+    if code == 0:
+        return
+    how = _describe_exit(code)
+    at_end = vehicle_ended and exit_s >= duration_s - PROGRESS_PERIOD_S - 1e-9
+    if at_end and code is not None and code > 0:
+        ctl.note = f"{how} at the vehicle's end (its verdict on the session: see its log)"
+        return
+    ctl.failed = True
+    ctl.note = f"{how} at about t={exit_s:.1f} s sim"
+    _report_failure(
+        result, ctl, f"controller {how} mid-run at about t={exit_s:.1f} s sim", paths.controller_log
+    )
+
+
+def _report_failure(result: LaunchResult, proc: ProcessOutcome, what: str, log: Path) -> None:
+    """A process failure in the run's failures, with the process's last line (its own verdict,
+    or an exception's) kept in its outcome and quoted, and the log that has the rest."""
+    proc.last_line = last_line(log)
+    said = f'; its last line: "{proc.last_line}"' if proc.last_line else ""
+    result.failures.append(f"{what}{said} (see {log})")
+
+
+def last_line(path: Path, max_chars: int = 240, tail_bytes: int = 4096) -> str:
+    """The last non-empty line of a log file (shortened to ``max_chars``); "" if there is none
+    or the file cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - tail_bytes))
+            tail = f.read().decode("utf-8", "replace")
+    except OSError:
+        return ""
+    lines = [ln.strip() for ln in tail.splitlines() if ln.strip()]
+    if not lines:
+        return ""
+    line = lines[-1]
+    return line if len(line) <= max_chars else line[: max_chars - 3] + "..."
+
+
+def _describe_exit(code: int | None) -> str:
+    if code is None:
+        return "did not exit"
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"was killed by {name}"
+    return f"exited with code {code}"
