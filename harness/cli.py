@@ -1,4 +1,6 @@
-"""``sitl``: the simulated vehicle (``sitl vehicle``) and the scenario runner (``sitl run``).
+"""``sitl``: the simulated vehicle (``sitl vehicle``), the scenario runner (``sitl run``, ``sitl
+sweep``) and the in-process tuning commands of ``fly smp`` (``sitl refine``, ``sitl screen``,
+``sitl demo-fit``: :mod:`tuning`, which needs the simulator and so belongs to ``sitl``).
 
 Exit status: 0 success, 1 a run or criterion failed, 2 usage or configuration error (also an
 ``--out`` that holds files, without ``--force``), 3 ``sitl run`` ended before its scenario's end
@@ -15,6 +17,7 @@ from harness import __version__
 from harness.runner.cli import add_run_parser
 from harness.study import add_sweep_parser
 from link_protocol.cli_usage import SubcommandParser
+from tuning.cli import add_tuning_parsers
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -275,6 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_vehicle_parser(sub)
     add_run_parser(sub)
     add_sweep_parser(sub)
+    add_tuning_parsers(sub)
     return parser
 
 

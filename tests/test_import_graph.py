@@ -15,7 +15,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("harness", "controllers", "aircraft", "link_protocol")
+PACKAGES = ("harness", "controllers", "aircraft", "link_protocol", "tuning")
 
 #: which top-level packages each package may import
 MAY_IMPORT: dict[str, set[str]] = {
@@ -23,10 +23,16 @@ MAY_IMPORT: dict[str, set[str]] = {
     "aircraft": set(),
     "controllers": {"link_protocol"},
     "harness": {"aircraft", "link_protocol"},
+    # in-process tuning of fly's learner on the simulated vehicle: wires both sides together
+    "tuning": {"aircraft", "controllers", "harness", "link_protocol"},
 }
 
 #: declared entry points (importer module, imported module) that cross the rule above
-ALLOWED_CROSSINGS: set[tuple[str, str]] = set()
+ALLOWED_CROSSINGS: set[tuple[str, str]] = {
+    # ``sitl refine|screen|demo-fit``: sitl's parser adds the tuning commands (argparse only;
+    # each command imports its module when it runs)
+    ("harness.cli", "tuning.cli"),
+}
 
 
 def _modules() -> dict[str, Path]:

@@ -84,7 +84,7 @@ class SmpPolicy:
                 raise ValueError(
                     f"--direct-readout: {c.load_path} has no direct readout (a loaded primitive "
                     "reads out as it was saved); leave the flag out, or add one with "
-                    "benchmarks/smp_refine.py --subspace ...,in_alt,in_vel"
+                    "sitl refine --subspace ...,in_alt,in_vel"
                 )
             self.delay_steps = self.primitive.config.hebbian.delay_steps
         elif c.delay_steps is None:
