@@ -29,7 +29,7 @@ def test_parse_urls():
     assert parse_url("tcpin://0.0.0.0:5760").scheme == "tcpin"
     assert parse_url("tcpout://10.0.0.2:5760").port == 5760
     s = parse_url("serial:///dev/ttyUSB0:921600")
-    assert (s.path, s.baud) == ("/dev/ttyUSB0", 921600)
+    assert (s.device, s.baud) == ("/dev/ttyUSB0", 921600)
     assert parse_url("serial:///dev/ttyACM0").baud == 57600
     assert parse_url("udpin:127.0.0.1:14550").scheme == "udpin"  # pymavlink spelling
     assert DEFAULT_LINK_URLS == ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
