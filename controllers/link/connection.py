@@ -12,7 +12,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink import mavutil
 
-from link_protocol.datagram import UNSIGNED_ALLOWED, Signing, crc16
+from link_protocol.datagram import UNSIGNED_ALLOWED, Signing
+from link_protocol.framing import MessageType, frame_v2
 
 from .urls import LinkUrl, parse_url
 
@@ -80,8 +81,9 @@ def open_connection(
 
 
 class SetpointFramer:
-    """SET_ATTITUDE_TARGET framed straight from its fields: the bytes, sequence numbers and
-    counters of pymavlink's ``set_attitude_target_send`` without building a message object
+    """SET_ATTITUDE_TARGET framed straight from its fields by
+    :func:`link_protocol.framing.frame_v2` (the vehicle's framer too): the bytes, sequence numbers
+    and counters of pymavlink's ``set_attitude_target_send`` without building a message object
     (~3x cheaper). Signed with the link's :class:`~link_protocol.datagram.Signing` (what
     :func:`open_connection` installs: timestamps ``max(last + 1, now)``) when it has one; links
     signed otherwise or with a send callback use pymavlink itself.
@@ -90,11 +92,10 @@ class SetpointFramer:
     def __init__(self, conn) -> None:
         self.conn = conn
         cls = mavlink.MAVLink_set_attitude_target_message
+        self._mtype = MessageType(cls)
         self._pack = cls.unpacker.pack
         n_values = len(cls.unpacker.unpack(bytes(cls.unpacker.size)))
         self._pad = (0.0,) * (n_values - 12)  # extension fields this dialect has (thrust_body)
-        self._tail = bytes([cls.crc_extra])
-        self._id_bytes = bytes((cls.id & 0xFF, (cls.id >> 8) & 0xFF, cls.id >> 16))
         self._v2 = mavlink.WIRE_PROTOCOL_VERSION == "2.0"
         # udpin (``fly``'s lockstep link): pymavlink's mavudp.write reads the clock and builds a
         # set per datagram to expire idle clients; with one client it always sends to it, so
@@ -127,34 +128,14 @@ class SetpointFramer:
                 body_pitch_rate, body_yaw_rate, thrust,
             )  # fmt: skip
             return
-        payload = (
-            self._pack(
-                time_boot_ms,
-                q[0],
-                q[1],
-                q[2],
-                q[3],
-                body_roll_rate,
-                body_pitch_rate,
-                body_yaw_rate,
-                thrust,
-                target_system,
-                target_component,
-                type_mask,
-                *self._pad,
-            ).rstrip(b"\x00")
-            or b"\x00"
-        )  # fmt: skip  (MAVLink 2 payload truncation, >= 1 byte)
-        flags = 1 if signed else 0  # incompat_flags: MAVLINK_IFLAG_SIGNED
-        body = (
-            bytes((0xFD, len(payload), flags, 0, mav.seq, mav.srcSystem, mav.srcComponent))
-            + self._id_bytes
-            + payload
-        )
-        crc = crc16(body[1:] + self._tail)
-        buf = body + bytes((crc & 0xFF, crc >> 8))
-        if signed:
-            buf = signing.sign(buf)
+        payload = self._pack(
+            time_boot_ms, q[0], q[1], q[2], q[3], body_roll_rate, body_pitch_rate,
+            body_yaw_rate, thrust, target_system, target_component, type_mask, *self._pad,
+        )  # fmt: skip
+        buf = frame_v2(
+            self._mtype, payload, mav.seq, mav.srcSystem, mav.srcComponent,
+            signing if signed else None,
+        )  # fmt: skip
         self._write(conn, buf)
         mav.seq = (mav.seq + 1) % 256
         mav.total_packets_sent += 1
