@@ -46,3 +46,13 @@ def test_readme_command_line_parses(line):
         parser.parse_args(args)
     except SystemExit as exc:  # argparse's usage error (exit 2)
         pytest.fail(f"README line does not parse ({exc.code}): {line}")
+
+
+def test_every_image_the_readme_shows_is_in_the_repository_and_is_a_png():
+    """The README's overview picture (issue 22) and any other image it embeds: the file exists
+    and is a real PNG of a plausible size, so the page never shows a broken image."""
+    images = re.findall(r"!\[[^\]]*\]\(([^)\s]+)\)", (ROOT / "README.md").read_text())
+    assert any(name.endswith("overview_hover_bootstrap.png") for name in images), images
+    for name in images:
+        data = (ROOT / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, name
