@@ -51,3 +51,38 @@ def test_bad_url_says_why_and_the_forms(url, why):
         urls.parse_url(url)
     assert repr(url) in str(ei.value) and why in str(ei.value)
     assert urls.EXPECTED_FORMS in str(ei.value)
+
+
+def test_one_set_of_attitude_conventions():
+    import controllers.frames as fly_frames
+    import harness.dynamics.frames as vehicle_frames
+    from controllers.vision.estimator import r_from_quat
+    from link_protocol import frames
+
+    assert fly_frames.euler_to_quat is vehicle_frames.quat_from_euler is frames.quat_from_euler
+    assert fly_frames.quat_to_euler is vehicle_frames.euler_from_quat is frames.euler_from_quat
+    assert fly_frames.GRAVITY_MPS2 == vehicle_frames.STANDARD_GRAVITY_MPS2 == 9.80665
+    q = frames.quat_from_euler(0.3, -0.2, 1.1)
+    assert frames.euler_from_quat(*q) == pytest.approx((0.3, -0.2, 1.1), abs=1e-12)
+    # the matrix both ends use, and the float rotation fly uses per tick, agree
+    r = vehicle_frames.quat_to_dcm(q)
+    assert (r == r_from_quat(q)).all()
+    v = (1.0, -2.0, 0.5)
+    assert frames.rotate_body_to_ned(q, v) == pytest.approx(tuple(r @ v), abs=1e-12)
+
+
+def test_one_marker_layout_reader(tmp_path):
+    import harness.sensors.camera as camera
+    from controllers.vision.layout import MarkerLayout
+    from link_protocol import marker_layout
+
+    assert camera.MarkerField is marker_layout.MarkerField
+    field, arrays = marker_layout.MarkerField.load(), MarkerLayout.load()
+    assert [m.id for m in field.markers] == arrays.ids.tolist()
+    assert (arrays.corners_m == [m.corners_m() for m in field.markers]).all()
+    bad = tmp_path / "field.json"
+    bad.write_text('{"dictionary": "DICT_4X4_50", "markers": [{"id": 0, "n_m": 0, "e_m": 0}]}')
+    with pytest.raises(marker_layout.MarkerLayoutError, match=r"field.json: missing key 'size_m'"):
+        MarkerLayout.load(bad)
+    with pytest.raises(marker_layout.MarkerLayoutError, match="cannot read it"):
+        marker_layout.MarkerField.load(tmp_path / "none.json")

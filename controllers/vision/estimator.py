@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from link_protocol.frames import dcm_rows
+
 from .layout import MarkerLayout
 from .sources import CameraModel, Frame
 
@@ -55,14 +57,8 @@ def r_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def r_from_quat(q) -> np.ndarray:
-    w, x, y, z = (float(v) for v in q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    """Body -> NED rotation matrix of the quaternion (w, x, y, z): the wire's convention."""
+    return np.array(dcm_rows(q))
 
 
 @dataclass(frozen=True)

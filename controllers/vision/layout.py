@@ -1,20 +1,21 @@
-"""The marker field: ArUco markers on the ground plane, read from the layout JSON.
+"""The marker field as the vision estimator uses it: ids, sizes and corners as arrays, and the
+ArUco dictionary cut down to the ids in use.
 
-Marker frame: local NED axes, origin on the ground below the vehicle's start point, ground at
-``D = 0``. A marker's ``size_m`` is the outer edge of its black border; its top faces north, so the
-ArUco corner order TL, TR, BR, BL is ``(n+s/2, e-s/2), (n+s/2, e+s/2), (n-s/2, e+s/2),
-(n-s/2, e-s/2)``. The simulator (``harness/sensors/camera.py``) reads the same file.
+The file (``scenarios/marker_field.json``), its frame and corner order are
+:mod:`link_protocol.marker_layout`'s, read by the simulator's camera too, so both ends see the
+same markers in the same places.
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-DEFAULT_LAYOUT = Path(__file__).resolve().parents[2] / "scenarios" / "marker_field.json"
+from link_protocol.marker_layout import DEFAULT_LAYOUT, MarkerField
+
+__all__ = ["DEFAULT_LAYOUT", "MarkerLayout"]
 
 
 @dataclass(frozen=True)
@@ -27,24 +28,14 @@ class MarkerLayout:
 
     @classmethod
     def load(cls, path: str | Path = DEFAULT_LAYOUT) -> MarkerLayout:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-        ms = data["markers"]
-        ids = np.array([int(m["id"]) for m in ms])
-        n = np.array([float(m["n_m"]) for m in ms])
-        e = np.array([float(m["e_m"]) for m in ms])
-        s = np.array([float(m["size_m"]) for m in ms])
-        h = s / 2.0
-        z = np.zeros_like(n)
-        corners = np.stack(
-            [
-                np.stack([n + h, e - h, z], 1),
-                np.stack([n + h, e + h, z], 1),
-                np.stack([n - h, e + h, z], 1),
-                np.stack([n - h, e - h, z], 1),
-            ],
-            1,
-        )
-        return cls(data["dictionary"], ids, s, corners, str(path))
+        """The layout file as arrays (:class:`~link_protocol.marker_layout.MarkerLayoutError`,
+        a ``ValueError``, names the file and key of a bad one)."""
+        field = MarkerField.load(path)
+        ms = field.markers
+        ids = np.array([m.id for m in ms])
+        s = np.array([m.size_m for m in ms])
+        corners = np.array([m.corners_m() for m in ms], dtype=float).reshape(-1, 4, 3)
+        return cls(field.dictionary, ids, s, corners, str(path))
 
     def index_of(self) -> dict[int, int]:
         return {int(i): k for k, i in enumerate(self.ids)}

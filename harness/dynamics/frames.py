@@ -2,7 +2,10 @@
 
 Conventions: body frame FRD, local frame NED, quaternions ``(w, x, y, z)`` rotate body -> NED
 (``v_ned = R(q) @ v_body``), Euler angles are ZYX Tait-Bryan (roll, pitch, yaw) as used by
-JSBSim, PX4 and MAVLink ATTITUDE.
+JSBSim, PX4 and MAVLink ATTITUDE. The conversions both ends of the link use are
+:mod:`link_protocol.frames` (re-exported here: ``quat_from_euler``, ``euler_from_quat``,
+``STANDARD_GRAVITY_MPS2``, the matrix of :func:`quat_to_dcm`); this module adds the simulator's
+own (JSBSim's units, geodesy, ground effect) and numpy forms.
 """
 
 from __future__ import annotations
@@ -11,13 +14,19 @@ import math
 
 import numpy as np
 
+from link_protocol.frames import (  # noqa: F401 - re-exported
+    STANDARD_GRAVITY_MPS2,
+    dcm_rows,
+    euler_from_quat,
+    quat_from_euler,
+)
+
 FT_TO_M = 0.3048
 M_TO_FT = 1.0 / FT_TO_M
 LBF_TO_N = 4.4482216152605
 N_TO_LBF = 1.0 / LBF_TO_N
 KG_TO_LB = 1.0 / 0.45359237
 LB_TO_KG = 0.45359237
-STANDARD_GRAVITY_MPS2 = 9.80665
 #: WGS-84 equatorial radius: metres <-> degrees for the small offsets of sensor/estimate errors
 EARTH_RADIUS_M = 6_378_137.0
 
@@ -52,31 +61,9 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def quat_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """ZYX Euler angles [rad] -> unit quaternion (w, x, y, z) as floats (no array: hot paths)."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-
-
 def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """ZYX Euler angles [rad] -> unit quaternion (w, x, y, z), body -> NED."""
     return np.array(quat_from_euler(roll, pitch, yaw))
-
-
-def euler_from_quat(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
-    """Unit quaternion components -> (roll, pitch, yaw) [rad] as floats (no array: hot paths)."""
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    s = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
-    pitch = math.asin(s)
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 def quat_to_euler(q) -> np.ndarray:
@@ -87,14 +74,7 @@ def quat_to_euler(q) -> np.ndarray:
 
 def quat_to_dcm(q) -> np.ndarray:
     """Rotation matrix R (3x3) with v_ned = R @ v_body for the quaternion (w, x, y, z)."""
-    w, x, y, z = (float(c) for c in q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return np.array(dcm_rows(q))
 
 
 def rotate_body_to_ned(q, v_body) -> np.ndarray:

@@ -40,7 +40,8 @@ import numpy as np
 from harness.dynamics.frames import quat_to_dcm
 from harness.dynamics.state import VehicleState
 
-DEFAULT_LAYOUT = Path(__file__).resolve().parents[2] / "scenarios" / "marker_field.json"
+# the marker field file is read by both ends of the link (link_protocol); re-exported here
+from link_protocol.marker_layout import DEFAULT_LAYOUT, Marker, MarkerField  # noqa: F401
 
 #: Columns: the camera x, y, z axes in body FRD (image right = body right, image down = tail,
 #: optical axis = body down).
@@ -171,52 +172,6 @@ def load_camera_file(path: str | Path) -> tuple[CameraConfig, list[tuple[float, 
 
 
 # -- the marker field ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Marker:
-    id: int
-    n_m: float
-    e_m: float
-    size_m: float
-
-    def corners_m(self) -> np.ndarray:
-        """(4, 3) corners in the marker frame, ArUco order TL, TR, BR, BL (top = north)."""
-        h = self.size_m / 2.0
-        n, e = self.n_m, self.e_m
-        return np.array(
-            [[n + h, e - h, 0.0], [n + h, e + h, 0.0], [n - h, e + h, 0.0], [n - h, e - h, 0.0]]
-        )
-
-
-@dataclass(frozen=True)
-class MarkerField:
-    dictionary: str
-    markers: tuple[Marker, ...]
-    px_per_m: float
-    half_extent_m: float
-    texture_seed: int
-    path: str = ""
-
-    @classmethod
-    def load(cls, path: str | Path = DEFAULT_LAYOUT) -> MarkerField:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-        tex = data.get("texture", {})
-        markers = tuple(
-            Marker(int(m["id"]), float(m["n_m"]), float(m["e_m"]), float(m["size_m"]))
-            for m in data["markers"]
-        )
-        return cls(
-            dictionary=data["dictionary"],
-            markers=markers,
-            px_per_m=float(tex.get("px_per_m", 480)),
-            half_extent_m=float(tex.get("half_extent_m", 5.5)),
-            texture_seed=int(tex.get("seed", 1)),
-            path=str(path),
-        )
-
-    def by_id(self) -> dict[int, Marker]:
-        return {m.id: m for m in self.markers}
 
 
 def aruco_dictionary(name: str):
