@@ -4,6 +4,7 @@ argparse reports an unknown option of a subcommand (``sitl run x.toml --sed 3``)
 top-level parser: the usage line shown is ``sitl``'s, not ``sitl run``'s, and it suggests
 nothing. :class:`SubcommandParser` reports it through the subcommand that was chosen, with its
 usage line, and names the closest option it has. Exit status 2, as every usage error.
+:func:`positive_float` and :func:`int_at_least` are argparse value types in the same style.
 """
 
 from __future__ import annotations
@@ -37,3 +38,29 @@ class SubcommandParser(argparse.ArgumentParser):
 
         action.add_parser = add_remembered
         return action
+
+
+def positive_float(text: str) -> float:
+    """An argparse ``type``: a number > 0, else a usage error naming the value."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def int_at_least(low: int):
+    """An argparse ``type``: a whole number >= ``low``, else a usage error naming the value."""
+
+    def conv(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be >= {low}, got {value}")
+        return value
+
+    return conv

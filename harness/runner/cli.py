@@ -36,6 +36,7 @@ from harness.runner.recording import (
 from harness.runner.views import write_views
 from harness.scenario.errors import ScenarioError
 from harness.scenario.schema import Scenario, load_scenario, override
+from link_protocol.cli_usage import positive_float as _positive
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INCOMPLETE = 0, 1, 2, 3
 EXIT_ABORTED = 130
@@ -51,16 +52,6 @@ def _seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if not 0 <= value < 2**63:
         raise argparse.ArgumentTypeError(f"must be in [0, 2**63), got {text}")
-    return value
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
     return value
 
 
@@ -108,6 +99,14 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--live-port", type=int, metavar="PORT", help="port of the live view (implies --live)"
+    )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the vehicle and fly's policy in this one process over an in-memory MAVLink "
+        "link (same bytes, same truth.csv/controller.csv as the two processes, ~5x faster); "
+        "a scenario whose controller is not a built-in fly policy (or that has runner events) "
+        "runs as two processes, with a note why",
     )
     p.set_defaults(func=run_command)
     return p
@@ -254,8 +253,17 @@ def _run(
 ) -> int:
     started = now_utc()
     quiet = getattr(args, "no_progress", False)
+    run = launch
+    if getattr(args, "in_process", False):
+        from harness.runner.inprocess import in_process_refusal
+
+        refusal = in_process_refusal(scenario)
+        if refusal is None:
+            from harness.runner.inprocess_launch import launch_in_process as run
+        else:
+            print(f"sitl run: {scenario.name} runs as two processes: {refusal}", file=sys.stderr)
     try:
-        result = launch(
+        result = run(
             scenario,
             paths,
             seed=seed,
