@@ -211,7 +211,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, *, transport=None, policy=None, on_session=None) -> int:
+    """``fly ARGV``; returns the exit status.
+
+    For the in-process run (``sitl run --in-process``, harness/runner/inprocess.py), which runs
+    this very function: ``transport`` opens the in-memory link instead of ``--connect`` (and
+    the caller owns the signals); ``policy`` is flown instead of the subcommand's own (its
+    options still parse), e.g. an environment's actions; ``on_session`` gets the session once
+    it is built (its state, e.g. the latest ``estimate``).
+    """
     parser = build_parser()
     for problem in plugin_problems().values():  # the other policies still work
         print(f"fly: warning: {problem}", file=sys.stderr)
@@ -227,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         print("fly: error: --abort-tilt-deg must be >= --max-tilt-deg", file=sys.stderr)
         return EXIT_USAGE
     try:
-        policy = args._entry.build(args)
+        policy = args._entry.build(args) if policy is None else policy
         state_source = build_state_source(args)
     except (ValueError, OSError) as exc:
         print(f"fly {args.policy}: error: {exc}", file=sys.stderr)
@@ -261,9 +269,11 @@ def main(argv: list[str] | None = None) -> int:
         verbose=args.verbose,
         allow_param_write=args.allow_param_write,
         state_source=state_source,
+        transport=transport,
+        handle_signals=transport is None,
     )
     try:
-        return run_session(cfg, policy)
+        return run_session(cfg, policy, on_session=on_session)
     except Exception as exc:
         print(f"fly: FAILED: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_FAILED

@@ -114,6 +114,10 @@ class VehicleConfig:
     plugins: tuple[VehiclePlugin, ...] = ()
     #: MAVLink dialect and autopilot behaviour: "px4" or "ardupilot" (ArduCopter 4.x)
     flavor: str = "px4"
+    #: the controller runs in this process and answers within a poll of the link or not at all
+    #: (``sitl run --in-process``: its end runs when the vehicle reads the in-memory link), so
+    #: every lockstep wait is one poll, never a wall-clock wait
+    synchronous_link: bool = False
 
     def __post_init__(self) -> None:
         if abs(self.fdm.physics_hz - self.clock.physics_hz) > 1e-9:
@@ -329,6 +333,11 @@ class SimulatedVehicle:
         re-engaging as soon as an answer comes. ``wait_first`` holds tick 0 until the very
         first setpoint instead (deterministic start), re-sending its burst every wall second.
         """
+        if self.config.synchronous_link:
+            answered = self._synchronous_wait(now_s, wait_first)
+            if engaged and not answered:
+                self.lockstep_timeouts += 1
+            return answered
         if engaged:
             if self.server.wait_for_setpoint(now_s, timeout_s):
                 return True
@@ -361,6 +370,26 @@ class SimulatedVehicle:
             # crashed 680 s run ~20 s of idle wall time. Any answer still re-engages at once.
             free_run_wait_s = 0.0
         return self.server.wait_for_setpoint(now_s, free_run_wait_s)
+
+    def _synchronous_wait(self, now_s: float, wait_first: bool) -> bool:
+        """:attr:`VehicleConfig.synchronous_link`: one poll, in which the controller answers if
+        it does at all. Before the first setpoint, an autopilot that streams only on request
+        publishes the tick afresh once the controller asked for its clock message (as
+        :meth:`_lockstep_wait` does); a tick-0 burst the controller does not answer is not
+        re-sent (it has read it: nothing would change), the vehicle runs on."""
+        server = self.server
+        answered = server.wait_for_setpoint(now_s, 0.0)
+        while (
+            not answered
+            and wait_first
+            and server.setpoints_received() == 0
+            and server.clock_stream_pending()
+            and not self._stop.is_set()
+        ):
+            estimate, readings = self._last_io
+            server.publish(now_s, estimate, readings, self.crash.crashed)
+            answered = server.wait_for_setpoint(now_s, 0.0)
+        return answered
 
     def _flags(self, crashed: bool) -> tuple[bool, str, bool, bool, bool]:
         """Autopilot flags recorded with a tick: armed, mode, failsafe, offboard signal, crash."""

@@ -32,6 +32,12 @@ ALLOWED_CROSSINGS: set[tuple[str, str]] = {
     # ``sitl refine|screen|demo-fit``: sitl's parser adds the tuning commands (argparse only;
     # each command imports its module when it runs)
     ("harness.cli", "tuning.cli"),
+    # ``sitl run --in-process`` / ``sitl sweep``: the in-process runner is a wiring point like the
+    # launcher's ``python -m controllers.cli``: it runs fly's own main (policies, session) with
+    # the controller's end of the in-memory link in this process
+    ("harness.runner.inprocess", "controllers.cli"),
+    ("harness.runner.inprocess", "controllers.link.memory"),
+    ("harness.runner.inprocess", "controllers.policies"),
 }
 
 

@@ -43,8 +43,13 @@ def open_connection(
     source_component: int = DEFAULT_SOURCE_COMPONENT,
     signing_key: bytes | None = None,
     signing_link_id: int = 0,
+    transport=None,
 ):
     """Open the link; return the ``mavutil`` connection object (non-blocking reads).
+
+    ``transport``: an object whose ``open(source_system, source_component)`` returns the
+    connection instead of opening ``url`` (the in-process link, :mod:`.memory`); it is set up
+    like a socket's (robust parsing, signing).
 
     With ``signing_key`` every outgoing message is signed (MAVLink 2 signing, timestamps from the
     wall clock as the signing spec requires) and only verified incoming messages are accepted
@@ -52,6 +57,25 @@ def open_connection(
     """
     link = url if isinstance(url, LinkUrl) else parse_url(url)
     kwargs = {"source_system": source_system, "source_component": source_component}
+    if transport is not None:
+        conn = transport.open(source_system, source_component)
+    else:
+        conn = _open_url(link, kwargs)
+    if conn.WIRE_PROTOCOL_VERSION != "2.0":
+        raise LinkOpenError(
+            "pymavlink was imported in MAVLink 1 mode before controllers.link; set MAVLINK20=1"
+        )
+    conn.robust_parsing = True
+    conn.mav.robust_parsing = True
+    if signing_key is not None:
+        Signing(signing_key, signing_link_id, allow_unsigned_callback=_allow_unsigned).install(
+            conn.mav
+        )
+    return conn
+
+
+def _open_url(link: LinkUrl, kwargs: dict):
+    """The ``mavutil`` connection of a parsed URL (:class:`LinkOpenError` if it cannot open)."""
     if link.scheme == "serial":
         try:
             import serial  # noqa: F401
@@ -67,16 +91,6 @@ def open_connection(
         raise LinkOpenError(f"{link}: cannot open ({exc.strerror or exc})") from None
     except Exception as exc:  # pymavlink raises bare exceptions for refused TCP, bad serial ...
         raise LinkOpenError(f"{link}: cannot open ({exc})") from None
-    if conn.WIRE_PROTOCOL_VERSION != "2.0":
-        raise LinkOpenError(
-            "pymavlink was imported in MAVLink 1 mode before controllers.link; set MAVLINK20=1"
-        )
-    conn.robust_parsing = True
-    conn.mav.robust_parsing = True
-    if signing_key is not None:
-        Signing(signing_key, signing_link_id, allow_unsigned_callback=_allow_unsigned).install(
-            conn.mav
-        )
     return conn
 
 

@@ -101,6 +101,11 @@ class SessionConfig:
     # replaces fields of each estimate before the policy sees it (``fly --state-source vision``):
     # an object with ``update(Estimate) -> Estimate``, ``close()`` and optionally ``summary()``
     state_source: object | None = None
+    # opens the link instead of ``url`` (``open(source_system, source_component)``, datagrams):
+    # the in-process run's in-memory link, controllers/link/memory.py
+    transport: object | None = None
+    # SIGINT/SIGTERM end the session cleanly; off where the caller owns the signals (in-process)
+    handle_signals: bool = True
 
 
 class Session(SessionReceiver, PhaseMachine, SetpointStream):
@@ -164,6 +169,8 @@ class Session(SessionReceiver, PhaseMachine, SetpointStream):
         self._raw_thrust = float("nan")
         self._nan_signals: tuple[float, ...] = ()
         self.log: CsvLog | None = None
+        #: the latest estimate (of the last step: what the policy saw, or would have in flight)
+        self.estimate: Estimate | None = None
 
     # ------------------------------------------------------------------ output
     def say(self, text: str) -> None:
@@ -186,6 +193,8 @@ class Session(SessionReceiver, PhaseMachine, SetpointStream):
 
     def _install_signals(self):
         old = {}
+        if not self.cfg.handle_signals:
+            return old
 
         def handler(signum, _frame):
             self.request_stop(f"interrupted ({signal.Signals(signum).name})")
@@ -223,17 +232,22 @@ class Session(SessionReceiver, PhaseMachine, SetpointStream):
 
     def _run(self) -> int:
         cfg = self.cfg
-        self.say(f"connecting to {self.link} ...")
+        self.say(f"connecting to {cfg.transport or self.link} ...")
         self.conn = open_connection(
-            self.link, cfg.source_system, cfg.source_component, cfg.signing_key
-        )
+            self.link, cfg.source_system, cfg.source_component, cfg.signing_key,
+            transport=cfg.transport,
+        )  # fmt: skip
         if cfg.signing_key is not None:
             self.say("MAVLink 2 signing: outgoing messages signed")
         # UDP: whole datagrams, decoded without pymavlink's byte-wise state machine
         udp = self.link.scheme in ("udpin", "udpout")
+        if cfg.transport is not None:
+            udp = bool(getattr(cfg.transport, "datagrams", False))
         self._parser = DatagramParser(self.conn.mav) if udp else None
         self._parse = self._parser.parse if self._parser else self.conn.mav.parse_buffer
-        if udp and hasattr(select, "poll"):
+        if hasattr(self.conn, "pending"):  # the in-memory link: its own poll
+            self._pending = self.conn.pending
+        elif udp and hasattr(select, "poll"):
             poller = select.poll()
             poller.register(self.conn.fd, select.POLLIN)
             self._pending = poller.poll
@@ -275,6 +289,7 @@ class Session(SessionReceiver, PhaseMachine, SetpointStream):
     def _step(self, est: Estimate) -> None:
         t = est.time_s
         self.t_s = t
+        self.estimate = est
         self.steps += 1
         self._signals = {}
         self._raw_thrust = float("nan")
@@ -312,9 +327,12 @@ class Session(SessionReceiver, PhaseMachine, SetpointStream):
         self._events.clear()
 
 
-def run_session(config: SessionConfig, policy: Policy, out=None) -> int:
-    """Run one flight; print the reason of a start-up failure; return the exit code."""
+def run_session(config: SessionConfig, policy: Policy, out=None, on_session=None) -> int:
+    """Run one flight; print the reason of a start-up failure; return the exit code.
+    ``on_session(session)`` is called before it runs (the in-process runner reads its state)."""
     session = Session(config, policy, out=out)
+    if on_session is not None:
+        on_session(session)
     try:
         return session.run()
     except (_NoVehicleError, _AbortError, LinkOpenError, UnsupportedAutopilotError) as exc:

@@ -41,7 +41,7 @@ class InputDispatch:
         self._now_s = now_s
         n = 0
         for i, link in enumerate(self.links):
-            datagram = link.kind in ("udpin", "udpout")
+            datagram = link.kind in ("udpin", "udpout", "memory")  # memory: in-process
             for chunk in link.recv():
                 decoder = self._parsers[i]  # _feed replaces a decoder whose parser raised
                 n += self._feed(datagram, decoder, chunk)

@@ -100,6 +100,14 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument(
         "--live-port", type=int, metavar="PORT", help="port of the live view (implies --live)"
     )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the vehicle and fly's policy in this one process over an in-memory MAVLink "
+        "link (same bytes, same truth.csv/controller.csv as the two processes, ~5x faster); "
+        "a scenario whose controller is not a built-in fly policy (or that has runner events) "
+        "runs as two processes, with a note why",
+    )
     p.set_defaults(func=run_command)
     return p
 
@@ -245,8 +253,17 @@ def _run(
 ) -> int:
     started = now_utc()
     quiet = getattr(args, "no_progress", False)
+    run = launch
+    if getattr(args, "in_process", False):
+        from harness.runner.inprocess import in_process_refusal
+
+        refusal = in_process_refusal(scenario)
+        if refusal is None:
+            from harness.runner.inprocess_launch import launch_in_process as run
+        else:
+            print(f"sitl run: {scenario.name} runs as two processes: {refusal}", file=sys.stderr)
     try:
-        result = launch(
+        result = run(
             scenario,
             paths,
             seed=seed,

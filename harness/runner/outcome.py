@@ -47,7 +47,8 @@ class ProcessOutcome:
 class LaunchResult:
     controller: ProcessOutcome
     vehicle: ProcessOutcome
-    port: int
+    port: int | None
+    """The UDP port the two processes met on (``None`` in-process: the link is in memory)."""
     wall_time_s: float = 0.0
     sim_time_s: float = 0.0
     vehicle_rtf: float | None = None
@@ -56,6 +57,9 @@ class LaunchResult:
     """The signal (``"SIGTERM"``) on which the runner ended the run before its end, if any."""
     fired_events: list[dict[str, Any]] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
+    execution: str = "two-process"
+    """``"two-process"`` (:func:`harness.runner.launcher.launch`) or ``"in-process"``
+    (:func:`harness.runner.inprocess_launch.launch_in_process`)."""
 
     @property
     def ok(self) -> bool:

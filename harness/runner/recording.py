@@ -233,6 +233,7 @@ def build_summary(
                 "vehicle": launch.vehicle.returncode,
             },
             "mavlink_port": launch.port,
+            "execution": launch.execution,
             "timed_out": launch.timed_out,
             "stopped_by_signal": launch.stopped_by_signal,
             "failures": failures,
