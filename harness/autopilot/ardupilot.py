@@ -50,6 +50,7 @@ from harness.autopilot.conventions import (
 )
 from harness.autopilot.modes import FlightMode
 from harness.autopilot.params import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, ParamSpec
+from harness.autopilot.trajectory import TrajectorySetpoint
 from harness.dynamics.state import IDLE_COMMAND, AttitudeMode, InnerLoopCommand, YawMode
 from link_protocol.modes import ARDUCOPTER_MODE_NAMES
 
@@ -278,7 +279,7 @@ class ArduCopterConventions(AutopilotConventions):
         positive = thrust > 0.0 if raw else climb > 0.0
         if c.landed and not positive:
             self._z_target_m = None
-            c.controller.reset()
+            c.position_control.reset()
             return IDLE_COMMAND
         if raw:
             self._z_target_m = None
@@ -292,11 +293,14 @@ class ArduCopterConventions(AutopilotConventions):
             self._z_target_m -= climb * dt
             self._z_target_m = min(max(self._z_target_m, z - 1.0), z + 1.0)  # leash
         self._z_last_s = now_s
-        vel = state.vel_ned_mps
-        out = c.controller.update(
-            now_s, state, (0.0, 0.0, self._z_target_m), yaw,
-            vel_ff_ned_mps=(float(vel[0]), float(vel[1]), -climb), hold_xy=False, hold_z=True,
-        )  # fmt: skip
+        pc = c.position_control
+        vertical = TrajectorySetpoint(
+            (math.nan, math.nan, self._z_target_m),
+            (math.nan, math.nan, -climb),
+            (0.0, 0.0, math.nan),
+            yaw_rad=yaw,
+        )  # fmt: skip: level (no horizontal demand), the vertical loop on the target
+        out = pc.update(now_s, state, vertical, pc.default_constraints())
         cos_tilt = max(math.cos(roll) * math.cos(pitch), 0.5)
         thr = min(max(out.thrust_norm / cos_tilt, 0.0), p["MPC_THR_MAX"])
         return InnerLoopCommand(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from harness.autopilot.flight_modes import hold_task
 from harness.autopilot.mav_constants import (
     FORCE_MAGIC,
     LANDED_IN_AIR,
@@ -43,7 +44,7 @@ class ArmingAndFailsafes:
         self.takeoff_since_arm = False
         self._landed_since_s = now_s
         self._need_target = True
-        self.controller.reset_integrator()
+        self.position_control.reset_integrator()
         st = self._last_state
         if st is not None:
             pos = st.pos_ned_m
@@ -90,7 +91,7 @@ class ArmingAndFailsafes:
             return "crash detected"
         if not self.landed:
             return "vehicle not landed"
-        if self.mode == FlightMode.LAND:
+        if self.mode in (FlightMode.LAND, FlightMode.RTL):
             return "mode not suitable for arming"
         if (
             self.mode == FlightMode.OFFBOARD
@@ -154,21 +155,26 @@ class ArmingAndFailsafes:
             and not self.failsafe
         ):
             act = int(p["NAV_RCL_ACT"])
-            if act in (2, 3):
+            if act == 2:
+                self._text(SEV_CRITICAL, "Failsafe: manual control lost, returning")
+                self._set_mode(FlightMode.RTL, failsafe=True)
+            elif act == 3:
                 self._text(SEV_CRITICAL, "Failsafe: manual control lost, landing")
                 self._set_mode(FlightMode.LAND, failsafe=True)
             elif act == 1:
                 self._text(SEV_CRITICAL, "Failsafe: manual control lost, holding")
                 self._set_mode(FlightMode.HOLD, failsafe=True)
-        # take-off complete -> HOLD (PX4 loiters after take-off)
-        reached = float(state.pos_ned_m[2]) <= self._takeoff_z + 0.1
-        if self.mode == FlightMode.TAKEOFF and not self.landed and reached:
+        # take-off complete -> HOLD (PX4 loiters after take-off; the dialect may say otherwise)
+        task = self.task
+        if self.mode == FlightMode.TAKEOFF and task is not None and task.finished:
             self._text(SEV_INFO, "Takeoff complete")
-            self._set_mode(FlightMode.HOLD, number=self.mode_number)
+            self._set_mode(*conv.after_takeoff(self))
+            if self.mode in (FlightMode.HOLD, FlightMode.GUIDED):  # hold the take-off altitude
+                self.task = hold_task(self, (math.nan, math.nan, task.target_z))
         # auto-disarm
         if self.landed:
             landed_for = now_s - self._landed_since_s
-            if self.mode == FlightMode.LAND and self.takeoff_since_arm:
+            if self.mode in (FlightMode.LAND, FlightMode.RTL) and self.takeoff_since_arm:
                 self._disarm("Landing detected, disarmed")
             elif not self.takeoff_since_arm:
                 t = p["COM_DISARM_PRFLT"]
@@ -186,7 +192,10 @@ class ArmingAndFailsafes:
             self._disarm("Disarmed: offboard lost", SEV_CRITICAL)
             self._set_mode(FlightMode.HOLD, failsafe=False)
             return
-        if act in (OBL_ACT_LAND, OBL_ACT_RETURN):
+        if act == OBL_ACT_RETURN:
+            self._text(SEV_CRITICAL, "Failsafe: offboard lost, returning")
+            self._set_mode(FlightMode.RTL, failsafe=True)
+        elif act == OBL_ACT_LAND:
             self._text(SEV_CRITICAL, "Failsafe: offboard lost, landing")
             self._set_mode(FlightMode.LAND, failsafe=True)
         else:  # position / altitude / manual without RC, or hold
@@ -216,5 +225,7 @@ class ArmingAndFailsafes:
             self.landed_state = LANDED_TAKEOFF
         elif self.mode == FlightMode.LAND:
             self.landed_state = LANDED_LANDING
+        elif self.task is not None and self.task.landed_state_hint is not None:
+            self.landed_state = self.task.landed_state_hint  # e.g. the return's landing
         else:
             self.landed_state = LANDED_IN_AIR

@@ -7,13 +7,19 @@ Follows current PX4 commander rules where they matter at the MAVLink level:
   (not LAND), the offboard signal in OFFBOARD, recent MANUAL_CONTROL in manual modes. A refused
   arm/disarm answers TEMPORARILY_REJECTED with a STATUSTEXT reason. Disarming in the air is refused
   unless forced or in a manual attitude mode (MANUAL/STABILIZED/ACRO).
-- Offboard signal: present while the last *accepted* setpoint is younger than COM_OF_LOSS_T (sim
-  time). Switching to OFFBOARD without it is TEMPORARILY_REJECTED (one setpoint before the switch
-  suffices). Losing it in OFFBOARD runs COM_OBL_RC_ACT; we have no RC, so the manual-mode actions
-  (0..2) fall back to HOLD as PX4 does without RC, 3 (Return) is flown as LAND, 4 LAND, 5 HOLD,
+- Offboard signal: present while the last *accepted* setpoint (attitude or position-type) is
+  younger than COM_OF_LOSS_T (sim time). Switching to OFFBOARD without it is
+  TEMPORARILY_REJECTED (one setpoint before the switch suffices). OFFBOARD flies the kind of
+  setpoint that came last: SET_ATTITUDE_TARGET as the inner-loop command, SET_POSITION_TARGET_*
+  through the position controller. Losing it in OFFBOARD runs COM_OBL_RC_ACT; we have no RC, so
+  the manual-mode actions (0..2) fall back to HOLD as PX4 does without RC, 3 RTL, 4 LAND, 5 HOLD,
   6/7 cut the motors (disarm). The vehicle stays in the failsafe mode until a new mode command.
+- Position-controlled modes (HOLD/goto, TAKEOFF, LAND, RTL, ORBIT, OFFBOARD with position
+  targets, ALTCTL/POSCTL, ArduCopter's GUIDED) are one task each
+  (:mod:`harness.autopilot.flight_modes`) flown by :class:`PositionControl`; the navigation
+  commands are in :mod:`.nav_commands`, the position targets in :mod:`.position_targets`.
 - Auto-disarm: after COM_DISARM_PRFLT s landed since arming without a take-off, and after
-  COM_DISARM_LAND s landed after a flight; LAND mode disarms on touchdown.
+  COM_DISARM_LAND s landed after a flight; LAND and RTL disarm on touchdown.
 - Crash (reported by the FDM's crash detector): disarm, STATUSTEXT "crash detected",
   system_status CRITICAL, arming refused until :meth:`Commander.reset`.
 
@@ -32,8 +38,8 @@ import math
 from dataclasses import dataclass, field
 
 from harness.autopilot.arming import _LIFTOFF_TIME_S, _TOUCHDOWN_TIME_S, ArmingAndFailsafes
-from harness.autopilot.control import PositionController
 from harness.autopilot.conventions import AutopilotConventions
+from harness.autopilot.flight_modes import FlightTask
 from harness.autopilot.mav_constants import (
     CMD_COMPONENT_ARM_DISARM,
     CMD_DO_SET_MODE,
@@ -71,7 +77,10 @@ from harness.autopilot.mav_constants import (
 from harness.autopilot.mode_output import ModeOutput
 from harness.autopilot.mode_switching import ModeSwitching
 from harness.autopilot.modes import FlightMode
+from harness.autopilot.nav_commands import NAV_COMMANDS, NavigationCommands
 from harness.autopilot.params import ParameterTable
+from harness.autopilot.position_control import PositionControl
+from harness.autopilot.position_targets import PositionTarget, PositionTargetInput
 from harness.autopilot.px4 import Px4Conventions
 from harness.autopilot.setpoint_input import (
     _ALL_RATES_IGNORE,
@@ -83,6 +92,7 @@ from harness.autopilot.setpoint_input import (
     _finite,
     _new_command,
 )
+from harness.autopilot.trajectory import TrajectorySetpoint
 from harness.dynamics.state import IDLE_COMMAND, InnerLoopCommand, VehicleState
 
 #: re-exported: the server, the vehicle, tests and tools import these from here
@@ -96,7 +106,7 @@ __all__ = [
     "SEV_INFO", "SEV_NOTICE", "SEV_WARNING", "TM_ATTITUDE_IGNORE", "TM_PITCH_RATE_IGNORE",
     "TM_ROLL_RATE_IGNORE", "TM_THROTTLE_IGNORE", "TM_YAW_RATE_IGNORE",
     "_ALL_RATES_IGNORE", "_LIFTOFF_TIME_S", "_RATE_AXES", "_TOUCHDOWN_TIME_S",
-    "AttitudeSetpoint", "Commander", "CommanderStats", "ManualSetpoint",
+    "AttitudeSetpoint", "Commander", "CommanderStats", "ManualSetpoint", "PositionTarget",
     "_clamp", "_finite", "_new_command",
 ]  # fmt: skip
 
@@ -114,7 +124,14 @@ class CommanderStats:
     extra: dict = field(default_factory=dict)
 
 
-class Commander(ArmingAndFailsafes, ModeSwitching, ModeOutput, SetpointInput):
+class Commander(
+    ArmingAndFailsafes,
+    ModeSwitching,
+    ModeOutput,
+    SetpointInput,
+    PositionTargetInput,
+    NavigationCommands,
+):
     """PX4-like commander on simulation time (see the module docstring for the rules)."""
 
     def __init__(
@@ -128,7 +145,8 @@ class Commander(ArmingAndFailsafes, ModeSwitching, ModeOutput, SetpointInput):
         if initial_mode is None:
             initial_mode = self.conventions.initial_mode
         self.params = params
-        self.controller = PositionController(params)
+        #: the position controller every position-controlled mode flies with
+        self.position_control = PositionControl(params)
         self.stats = CommanderStats()
         #: (severity, text) STATUSTEXTs waiting to be sent; the server drains it.
         self.statustexts: list[tuple[int, str]] = []
@@ -166,13 +184,20 @@ class Commander(ArmingAndFailsafes, ModeSwitching, ModeOutput, SetpointInput):
         self._air_time_s = 0.0
         self._ground_time_s = 0.0
         self._landed_since_s = 0.0
-        self._target_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self._target_yaw_rad = 0.0
-        self._takeoff_z = -self.params["MIS_TAKEOFF_ALT"]
         self._need_target = True
         self._last_state: VehicleState | None = None
-        self.controller.reset()
-        self.controller.reset_integrator()
+        #: the position-controlled mode's task (None: made on the next tick, see ModeOutput)
+        self.task: FlightTask | None = None
+        #: the last accepted position-type target (local NED) and when it came (sim time)
+        self.trajectory_target: TrajectorySetpoint | None = None
+        self.trajectory_target_s: float | None = None
+        #: OFFBOARD flies position-type targets (True) or attitude setpoints (False)
+        self._offboard_trajectory = False
+        #: the auto modes' cruise speed set by DO_CHANGE_SPEED / DO_REPOSITION (None: default)
+        self.cruise_speed_mps: float | None = None
+        self._target_text: tuple[str | None, float] = (None, -math.inf)
+        self.position_control.reset()
+        self.position_control.reset_integrator()
         self.change_seq += 1
 
     def offboard_signal_at(self, now_s: float) -> bool:
@@ -206,7 +231,21 @@ class Commander(ArmingAndFailsafes, ModeSwitching, ModeOutput, SetpointInput):
 
     @property
     def hover_thrust_estimate(self) -> float:
-        return self.controller.hover_thrust_estimate
+        return self.position_control.hover_thrust_estimate
+
+    @property
+    def manual_input(self) -> ManualSetpoint | None:
+        """The last MANUAL_CONTROL sticks (None before any)."""
+        return self._manual
+
+    def _use_trajectory_setpoints(self, trajectory: bool) -> None:
+        """OFFBOARD follows the kind of setpoint that came last; a switch to position-type
+        targets in OFFBOARD starts its task afresh."""
+        if trajectory != self._offboard_trajectory:
+            self._offboard_trajectory = trajectory
+            if trajectory and self.mode == FlightMode.OFFBOARD:
+                self.task = None
+                self._need_target = True
 
     def _text(self, severity: int, text: str) -> None:
         self.statustexts.append((severity, text[:50]))
@@ -217,11 +256,18 @@ class Commander(ArmingAndFailsafes, ModeSwitching, ModeOutput, SetpointInput):
 
     # ------------------------------------------------------------------ commands
     def handle_command(
-        self, now_s: float, command_id: int, params7: tuple | list, state: VehicleState | None
+        self,
+        now_s: float,
+        command_id: int,
+        params7: tuple | list,
+        state: VehicleState | None,
+        frame: int | None = None,
     ) -> int:
         """Execute a COMMAND_LONG/COMMAND_INT addressed to the autopilot; returns MAV_RESULT.
 
-        (REQUEST_MESSAGE and SET_MESSAGE_INTERVAL are handled by the MAVLink server.)
+        ``frame``: COMMAND_INT's coordinate frame (params 5-7 already converted to degrees and
+        metres), None for COMMAND_LONG. (REQUEST_MESSAGE and SET_MESSAGE_INTERVAL are handled
+        by the MAVLink server.)
         """
         self.stats.commands += 1
         if state is not None:
@@ -232,13 +278,8 @@ class Commander(ArmingAndFailsafes, ModeSwitching, ModeOutput, SetpointInput):
             return self._cmd_arm(now_s, p)
         if command_id == CMD_DO_SET_MODE:
             return self._cmd_set_mode(now_s, p)
-        if command_id == CMD_NAV_LAND:
-            if self.crashed:
-                return MAV_RESULT_TEMPORARILY_REJECTED
-            self._set_mode(FlightMode.LAND)
-            return MAV_RESULT_ACCEPTED
-        if command_id == CMD_NAV_TAKEOFF:
-            return self._cmd_takeoff(p)
+        if command_id in NAV_COMMANDS:
+            return self._nav_command(now_s, command_id, p, frame)
         if command_id == CMD_INJECT_FAILURE:
             if self.params["SYS_FAILURE_EN"] < 1:
                 self._text(SEV_WARNING, "Failure injection disabled (SYS_FAILURE_EN)")

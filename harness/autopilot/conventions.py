@@ -15,6 +15,7 @@ ArduCopter's in :mod:`harness.autopilot.ardupilot`; the commander depends on thi
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, ClassVar
 
 from harness.autopilot.modes import MODE_NAMES, FlightMode
@@ -22,6 +23,7 @@ from harness.autopilot.params import ParamSpec
 
 if TYPE_CHECKING:  # pragma: no cover
     from harness.autopilot.commander import Commander
+    from harness.autopilot.flight_modes.base import FlightTask
     from harness.dynamics.state import InnerLoopCommand, VehicleState
 
 MAV_AUTOPILOT_PX4 = 12
@@ -47,6 +49,9 @@ _PX4_BASE_FLAGS: dict[FlightMode, int] = {
     FlightMode.HOLD: _PX4_AUTO_FLAGS,
     FlightMode.LAND: _PX4_AUTO_FLAGS,
     FlightMode.TAKEOFF: _PX4_AUTO_FLAGS,
+    FlightMode.RTL: _PX4_AUTO_FLAGS,
+    FlightMode.ORBIT: _PX4_MANUAL_FLAGS | MODE_FLAG_GUIDED,
+    FlightMode.GUIDED: _PX4_AUTO_FLAGS,
 }
 
 
@@ -133,6 +138,39 @@ class AutopilotConventions:
     ) -> InnerLoopCommand:
         """What the attitude-control mode flies this tick (PX4: the last setpoint as is)."""
         return commander._offboard_cmd
+
+    # -- position control: commands, targets, tasks -------------------------------------------
+    #: mode number reported during a take-off (None: the canonical one)
+    takeoff_mode_number: int | None = None
+
+    def nav_command(
+        self, commander: Commander, now_s: float, command_id: int, params: list[float], frame
+    ) -> int | None:
+        """A navigation command answered the dialect's own way (MAV_RESULT), or None for the
+        PX4 answer (:mod:`harness.autopilot.nav_commands`). ``frame``: COMMAND_INT's frame,
+        None for COMMAND_LONG."""
+        return None
+
+    def command_int_position(self, frame: int, x: int, y: int, z: float) -> tuple[float, ...]:
+        """COMMAND_INT's x, y, z as param 5, 6, 7. PX4 reads x/y as degrees * 1e7 whatever the
+        frame (INT32_MAX for both: unset, NaN) and z as given."""
+        if x == 2**31 - 1 and y == 2**31 - 1:
+            return math.nan, math.nan, float(z)
+        return x * 1e-7, y * 1e-7, float(z)
+
+    def position_target_refusal(self, commander: Commander) -> str | None:
+        """Why a SET_POSITION_TARGET_* is not taken in the current state, or None (PX4 takes
+        them in every mode: they keep the offboard signal alive)."""
+        return None
+
+    def task_for(self, commander: Commander) -> FlightTask | None:
+        """The dialect's own task for ``commander.mode`` entered by a mode change, or None."""
+        return None
+
+    def after_takeoff(self, commander: Commander) -> tuple[FlightMode, int | None]:
+        """The mode a completed take-off continues in (PX4: AUTO.LOITER at the take-off
+        altitude, which :meth:`Commander.update` gives it)."""
+        return FlightMode.HOLD, None
 
     # -- failsafes --------------------------------------------------------------------------
     def on_heartbeat(self, now_s: float, src_system: int, params) -> None:

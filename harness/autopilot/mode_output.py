@@ -1,6 +1,6 @@
-"""What each flight mode flies: the commander's inner-loop command per tick (offboard via the
-dialect's conventions, the manual attitude modes, and the position-controlled auto modes
-HOLD/LAND/TAKEOFF/ALTCTL/POSCTL).
+"""What each flight mode flies: the commander's inner-loop command per tick (offboard attitude
+setpoints via the dialect's conventions, the manual attitude modes, and every position-controlled
+mode: its task from :mod:`harness.autopilot.flight_modes` through the position controller).
 
 A mixin of :class:`~harness.autopilot.commander.Commander`; split off from the mode *switching*
 rules (:mod:`.mode_switching`) as PX4 and ArduPilot keep their modes' flying code apart.
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from harness.autopilot.flight_modes import default_task
 from harness.autopilot.mav_constants import MAX_ROLLPITCH_RATE_RADPS, MAX_YAW_RATE_RADPS
 from harness.autopilot.modes import FlightMode
 from harness.autopilot.setpoint_input import _finite
@@ -28,10 +29,10 @@ class ModeOutput:
     def inner_loop_command(self, now_s: float, state: VehicleState) -> InnerLoopCommand:
         """The command for the FDM this tick (always finite)."""
         if not self.armed:
-            self.controller.reset()
+            self.position_control.reset()
             return IDLE_COMMAND
         mode = self.mode
-        if mode == FlightMode.OFFBOARD:
+        if mode == FlightMode.OFFBOARD and not self._offboard_trajectory:
             cmd = self.conventions.attitude_command(self, now_s, state)
         elif mode in (FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ACRO):
             cmd = self._manual_command()
@@ -84,56 +85,23 @@ class ModeOutput:
         )
 
     def _auto_command(self, now_s: float, state: VehicleState) -> InnerLoopCommand:
-        p = self.params
-        mode = self.mode
-        pos = state.pos_ned_m
+        """The position-controlled modes: the mode's task (made and activated on the first
+        tick after a mode change, arming or touchdown) gives the setpoint, the position
+        controller flies it."""
+        if self.task is None:
+            self.task = default_task(self)
+            self._need_target = True
+        task = self.task
         if self._need_target:
-            self._target_ned_m = (float(pos[0]), float(pos[1]), float(pos[2]))
-            self._target_yaw_rad = float(state.euler_rad[2])
+            task.activate(self, now_s, state)
             self._need_target = False
-            self.controller.reset()
-        tn, te, tz = self._target_ned_m
-        if self.landed and mode in (FlightMode.HOLD, FlightMode.LAND):
-            # on the ground: idle props (below the dead band), wait for auto-disarm
-            self.controller.reset()
-            return IDLE_COMMAND
-        if mode == FlightMode.LAND:
-            return self.controller.update(
-                now_s,
-                state,
-                (tn, te, tz),
-                self._target_yaw_rad,
-                vel_ff_ned_mps=(0.0, 0.0, p["MPC_LAND_SPEED"]),
-                hold_z=False,
-            )
-        if mode == FlightMode.TAKEOFF:
-            return self.controller.update(
-                now_s, state, (tn, te, self._takeoff_z), self._target_yaw_rad
-            )
-        if mode in (FlightMode.ALTCTL, FlightMode.POSCTL) and self._manual is not None:
-            m = self._manual
-            dz = m.z - 0.5
-            dz = 0.0 if abs(dz) < 0.05 else dz
-            vz = -dz * 2.0 * (p["MPC_Z_VEL_MAX_UP"] if dz > 0 else p["MPC_Z_VEL_MAX_DN"])
-            yaw = float(state.euler_rad[2])
-            vf, vr = m.x * p["MPC_XY_VEL_MAX"], m.y * p["MPC_XY_VEL_MAX"]
-            vn = math.cos(yaw) * vf - math.sin(yaw) * vr
-            ve = math.sin(yaw) * vf + math.cos(yaw) * vr
-            dt_ahead = 0.0 if self.controller._last_t is None else now_s - self.controller._last_t
-            if vz != 0.0:
-                tz = float(pos[2])
-            if vn != 0.0 or ve != 0.0:
-                tn, te = float(pos[0]), float(pos[1])
-            self._target_yaw_rad += m.r * math.radians(p["MPC_MAN_Y_MAX"]) * max(dt_ahead, 0.0)
-            self._target_ned_m = (tn, te, tz)
-            return self.controller.update(
-                now_s,
-                state,
-                (tn, te, tz),
-                self._target_yaw_rad,
-                vel_ff_ned_mps=(vn, ve, vz),
-                hold_xy=(vn == 0.0 and ve == 0.0),
-                hold_z=(vz == 0.0),
-            )
-        # HOLD (and ALTCTL/POSCTL without sticks)
-        return self.controller.update(now_s, state, (tn, te, tz), self._target_yaw_rad)
+            self.position_control.reset()
+        sp = task.update(self, now_s, state)
+        return self.position_control.update(
+            now_s,
+            state,
+            sp,
+            task.constraints(self),
+            landed=self.landed,
+            yaw_hold_rad=task.yaw_hold_rad,
+        )

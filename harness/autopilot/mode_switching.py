@@ -1,5 +1,6 @@
-"""Mode changes of the commander: DO_SET_MODE, the SET_MODE message, take-off, and the rules
-for when a switch is refused (offboard signal, manual input, crash).
+"""Mode changes of the commander: DO_SET_MODE, the SET_MODE message, and the rules for when a
+switch is refused (offboard signal, manual input, crash); the navigation commands that change
+modes (take-off, land, return, goto, orbit) are in :mod:`.nav_commands`.
 
 A mixin of :class:`~harness.autopilot.commander.Commander`; the dialect's mode numbers come
 from its conventions (PX4 / ArduPilot).
@@ -16,7 +17,6 @@ from harness.autopilot.mav_constants import (
     SEV_CRITICAL,
 )
 from harness.autopilot.modes import MANUAL_MODES, MODE_NAMES, FlightMode
-from harness.autopilot.setpoint_input import _clamp
 
 
 class ModeSwitching:
@@ -31,6 +31,7 @@ class ModeSwitching:
             self.change_seq += 1
         self.failsafe = failsafe
         self._need_target = True
+        self.task = None  # the mode's default task, unless the command sets its own
 
     def _cmd_set_mode(self, now_s: float, p: list[float]) -> int:
         if not math.isfinite(p[0]) or not (int(p[0]) & 1):  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -67,20 +68,4 @@ class ModeSwitching:
             self._text(SEV_CRITICAL, f"Switching to {MODE_NAMES[mode]}: no manual control")
             return conv.refused_result
         self._set_mode(mode, number=number)
-        return MAV_RESULT_ACCEPTED
-
-    def _cmd_takeoff(self, p: list[float]) -> int:
-        if self.crashed:
-            return MAV_RESULT_TEMPORARILY_REJECTED
-        st = self._last_state
-        climb = self.params["MIS_TAKEOFF_ALT"]
-        if math.isfinite(p[6]) and self.ground_alt_msl_m is not None:
-            climb = _clamp(p[6] - self.ground_alt_msl_m, 0.5, 100.0)
-        base_z = 0.0
-        if self.home_ned_m is not None:
-            base_z = self.home_ned_m[2]
-        elif st is not None:
-            base_z = float(st.pos_ned_m[2])
-        self._set_mode(FlightMode.TAKEOFF)
-        self._takeoff_z = base_z - climb
         return MAV_RESULT_ACCEPTED

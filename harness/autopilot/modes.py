@@ -19,6 +19,8 @@ from link_protocol.modes import (
 #: PX4's main and AUTO sub modes (the wire's numbers, shared with ``fly``)
 MainMode = Px4MainMode
 AutoSubMode = Px4AutoSubMode
+#: PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT: the sub mode of main mode POSCTL that reports an orbit
+POSCTL_SUB_ORBIT = 1
 
 
 class FlightMode(IntEnum):
@@ -33,6 +35,9 @@ class FlightMode(IntEnum):
     HOLD = 6  # AUTO.LOITER
     LAND = 7  # AUTO.LAND
     TAKEOFF = 8  # AUTO.TAKEOFF
+    RTL = 9  # AUTO.RTL
+    ORBIT = 10  # POSCTL sub mode ORBIT (MAV_CMD_DO_ORBIT)
+    GUIDED = 11  # ArduCopter GUIDED (position/velocity targets); PX4 has none
 
 
 _TO_PX4: dict[FlightMode, tuple[MainMode, AutoSubMode]] = {
@@ -45,8 +50,15 @@ _TO_PX4: dict[FlightMode, tuple[MainMode, AutoSubMode]] = {
     FlightMode.HOLD: (MainMode.AUTO, AutoSubMode.LOITER),
     FlightMode.LAND: (MainMode.AUTO, AutoSubMode.LAND),
     FlightMode.TAKEOFF: (MainMode.AUTO, AutoSubMode.TAKEOFF),
+    FlightMode.RTL: (MainMode.AUTO, AutoSubMode.RTL),
 }
 _FROM_PX4 = {v: k for k, v in _TO_PX4.items()}
+#: (main, sub) reported for the modes a PX4 DO_SET_MODE cannot select
+_REPORTED_PX4 = {
+    **_TO_PX4,
+    FlightMode.ORBIT: (MainMode.POSCTL, POSCTL_SUB_ORBIT),
+    FlightMode.GUIDED: (MainMode.AUTO, AutoSubMode.LOITER),  # not a PX4 mode; never reported
+}
 
 #: Names as QGroundControl / MAVSDK show them.
 MODE_NAMES: dict[FlightMode, str] = {
@@ -59,10 +71,22 @@ MODE_NAMES: dict[FlightMode, str] = {
     FlightMode.HOLD: "AUTO.LOITER",
     FlightMode.LAND: "AUTO.LAND",
     FlightMode.TAKEOFF: "AUTO.TAKEOFF",
+    FlightMode.RTL: "AUTO.RTL",
+    FlightMode.ORBIT: "ORBIT",
+    FlightMode.GUIDED: "GUIDED",
 }
 
 #: Modes that fly on the vehicle's own position/altitude controller.
-AUTONOMOUS_MODES = frozenset({FlightMode.HOLD, FlightMode.LAND, FlightMode.TAKEOFF})
+AUTONOMOUS_MODES = frozenset(
+    {
+        FlightMode.HOLD,
+        FlightMode.LAND,
+        FlightMode.TAKEOFF,
+        FlightMode.RTL,
+        FlightMode.ORBIT,
+        FlightMode.GUIDED,
+    }
+)
 #: Modes driven by MANUAL_CONTROL sticks.
 MANUAL_MODES = frozenset(
     {
@@ -76,13 +100,13 @@ MANUAL_MODES = frozenset(
 
 
 def px4_main_sub(mode: FlightMode) -> tuple[int, int]:
-    main, sub = _TO_PX4[mode]
+    main, sub = _REPORTED_PX4[mode]
     return int(main), int(sub)
 
 
 def custom_mode(mode: FlightMode) -> int:
     """HEARTBEAT.custom_mode for ``mode`` (``main << 16 | sub << 24``)."""
-    main, sub = _TO_PX4[mode]
+    main, sub = _REPORTED_PX4[mode]
     return px4_custom_mode(main, sub)
 
 

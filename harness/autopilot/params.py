@@ -185,7 +185,7 @@ def _f(name: str, default: float, lo: float, hi: float, desc: str, unit: str = "
 
 
 #: COM_OBL_RC_ACT values (PX4 >= 1.14). Without RC (our case) PX4 falls back from the manual
-#: modes to HOLD; we do the same. Return is flown as LAND (we have no RTL); 6/7 cut the motors.
+#: modes to HOLD; we do the same. 6/7 cut the motors.
 OBL_ACT_POSITION = 0
 OBL_ACT_ALTITUDE = 1
 OBL_ACT_MANUAL = 2
@@ -204,7 +204,7 @@ PX4_DEFAULT_SPECS: tuple[ParamSpec, ...] = (
         0,
         7,
         "Offboard loss action: 0 Position, 1 Altitude, 2 Manual (all -> Hold without RC), "
-        "3 Return (flown as Land), 4 Land, 5 Hold, 6 Terminate, 7 Disarm",
+        "3 Return, 4 Land, 5 Hold, 6 Terminate, 7 Disarm",
     ),
     _f(
         "COM_DISARM_PRFLT",
@@ -216,13 +216,14 @@ PX4_DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     ),
     _f("COM_DISARM_LAND", 2.0, -1.0, 20.0, "Auto-disarm after landing (<= 0 disables)", "s"),
     _f("COM_RC_LOSS_T", 0.5, 0.0, 35.0, "Manual control (MANUAL_CONTROL) lost after this age", "s"),
-    _i("NAV_RCL_ACT", 2, 0, 6, "Manual control loss: 0 none, 1 Hold, 2 Return (=Land), 3 Land"),
+    _i("NAV_RCL_ACT", 2, 0, 6, "Manual control loss: 0 none, 1 Hold, 2 Return, 3 Land"),
     _i("NAV_DLL_ACT", 0, 0, 6, "GCS link loss action (0 disabled; not implemented beyond 0)"),
     _i("MAV_SYS_ID", 1, 1, 250, "MAVLink system id (takes effect on restart)"),
     _i("MAV_COMP_ID", 1, 1, 250, "MAVLink component id (takes effect on restart)"),
     _i("SYS_FAILURE_EN", 0, 0, 1, "Enable MAV_CMD_INJECT_FAILURE"),
     _i("SYS_AUTOSTART", 4001, 0, 9999999, "Airframe (4001 generic quadrotor x)"),
-    # --- multicopter position control (our internal HOLD/LAND/TAKEOFF controller) ----------
+    # --- multicopter position control (harness/autopilot/position_control.py) ---------------
+    # PX4's names and defaults; where our airframe differs (dead band, hover, tilt) it says so
     _f("MPC_THR_HOVER", 0.63, 0.1, 0.9, "Hover thrust (initial value of the online estimate)"),
     _i("MPC_USE_HTE", 1, 0, 1, "Estimate hover thrust online"),
     _f(
@@ -233,11 +234,18 @@ PX4_DEFAULT_SPECS: tuple[ParamSpec, ...] = (
         "Thrust at the edge of the aircraft's dead band (no lift below)",
     ),
     _f("MPC_THR_MAX", 1.0, 0.0, 1.0, "Maximum collective thrust in auto modes"),
-    _f("MPC_LAND_SPEED", 0.7, 0.2, 5.0, "Landing descent speed", "m/s"),
-    _f("MPC_Z_VEL_MAX_UP", 3.0, 0.5, 8.0, "Maximum climb rate in auto modes", "m/s"),
-    _f("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 4.0, "Maximum descent rate in auto modes", "m/s"),
-    _f("MPC_XY_VEL_MAX", 5.0, 0.0, 20.0, "Maximum horizontal speed in auto modes", "m/s"),
-    _f("MPC_TILTMAX_AIR", 35.0, 20.0, 89.0, "Maximum tilt in auto modes", "deg"),
+    _f("MPC_LAND_SPEED", 0.7, 0.2, 5.0, "Landing descent speed (below MPC_LAND_ALT2)", "m/s"),
+    _f("MPC_Z_VEL_MAX_UP", 3.0, 0.5, 8.0, "Maximum climb rate (offboard, sticks)", "m/s"),
+    _f("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 4.0, "Maximum descent rate (offboard, sticks)", "m/s"),
+    _f("MPC_XY_VEL_MAX", 12.0, 0.0, 20.0, "Maximum horizontal speed (all modes)", "m/s"),
+    _f(
+        "MPC_TILTMAX_AIR",
+        35.0,
+        20.0,
+        89.0,
+        "Maximum tilt in the air (PX4: 45; our airframe)",
+        "deg",
+    ),
     _f("MPC_MAN_TILT_MAX", 35.0, 1.0, 90.0, "Maximum tilt in manual modes", "deg"),
     _f("MPC_MAN_Y_MAX", 150.0, 0.0, 400.0, "Maximum yaw rate in manual modes", "deg/s"),
     _f("MPC_Z_P", 1.0, 0.1, 1.5, "Vertical position gain", "1/s"),
@@ -245,8 +253,53 @@ PX4_DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _f("MPC_Z_VEL_I_ACC", 2.0, 0.0, 3.0, "Vertical velocity I gain (hover estimate)", "1/s^2"),
     _f("MPC_XY_P", 0.95, 0.0, 2.0, "Horizontal position gain", "1/s"),
     _f("MPC_XY_VEL_P_ACC", 1.8, 1.2, 5.0, "Horizontal velocity gain", "1/s"),
+    _f("MPC_XY_VEL_I_ACC", 0.4, 0.0, 60.0, "Horizontal velocity I gain", "1/s^2"),
+    _f("MPC_XY_VEL_D_ACC", 0.2, 0.0, 2.0, "Horizontal velocity D gain (on acceleration)"),
+    _f("MPC_Z_VEL_D_ACC", 0.0, 0.0, 2.0, "Vertical velocity D gain (on acceleration)"),
+    _f("MPC_XY_CRUISE", 5.0, 3.0, 20.0, "Horizontal speed in the auto modes", "m/s"),
+    _f("MPC_VEL_MANUAL", 10.0, 3.0, 20.0, "Horizontal speed at full stick (POSCTL)", "m/s"),
+    _f("MPC_Z_V_AUTO_UP", 3.0, 0.5, 8.0, "Climb rate in the auto modes", "m/s"),
+    _f("MPC_Z_V_AUTO_DN", 1.5, 0.5, 4.0, "Descent rate in the auto modes", "m/s"),
+    _f("MPC_ACC_HOR", 3.0, 2.0, 15.0, "Horizontal acceleration in the auto modes", "m/s^2"),
+    _f("MPC_ACC_UP_MAX", 4.0, 2.0, 15.0, "Upward acceleration in the auto modes", "m/s^2"),
+    _f("MPC_ACC_DOWN_MAX", 3.0, 2.0, 15.0, "Downward acceleration in the auto modes", "m/s^2"),
+    _f("MPC_YAWRAUTO_MAX", 45.0, 5.0, 360.0, "Yaw rate in the auto modes", "deg/s"),
+    _f("MPC_TKO_SPEED", 1.5, 1.0, 5.0, "Take-off climb rate", "m/s"),
+    _f("MPC_TILTMAX_LND", 12.0, 5.0, 89.0, "Maximum tilt while lifting off", "deg"),
+    _f("MPC_LAND_ALT1", 10.0, 0.0, 122.0, "Landing: slow down below this height", "m"),
+    _f("MPC_LAND_ALT2", 5.0, 0.0, 122.0, "Landing: MPC_LAND_SPEED below this height", "m"),
     _f("MIS_TAKEOFF_ALT", 2.5, 0.0, 80.0, "Take-off altitude above home", "m"),
     _f("LNDMC_Z_VEL_MAX", 0.5, 0.1, 10.0, "Land detector: max vertical speed on the ground", "m/s"),
+    # --- navigator: return, orbit, geofence --------------------------------------------------
+    _f("RTL_RETURN_ALT", 60.0, 0.0, 1000.0, "Return: climb to this height above home", "m"),
+    _f("RTL_DESCEND_ALT", 30.0, 0.0, 1000.0, "Return: descend to this height over home", "m"),
+    _f("RTL_LAND_DELAY", 0.0, -1.0, 300.0, "Return: hover before landing (-1: stay)", "s"),
+    _f(
+        "RTL_CONE_ANG",
+        45.0,
+        0.0,
+        90.0,
+        "Return: half-angle of the cone above home inside which the return height shrinks "
+        "(0: always RTL_RETURN_ALT)",
+        "deg",
+    ),
+    _f("MC_ORBIT_RAD_MAX", 1000.0, 1.0, 10000.0, "Largest orbit radius", "m"),
+    _f(
+        "GF_MAX_HOR_DIST",
+        0.0,
+        0.0,
+        10000.0,
+        "Geofence: targets farther from home are refused (0: no limit)",
+        "m",
+    ),
+    _f(
+        "GF_MAX_VER_DIST",
+        0.0,
+        0.0,
+        10000.0,
+        "Geofence: targets higher above home are refused (0: no limit)",
+        "m",
+    ),
     # --- simulation (wired by the vehicle; changes take effect through on_change hooks) ----
     _f(
         "SIM_THR_DEADBAND",

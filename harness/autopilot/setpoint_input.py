@@ -140,6 +140,8 @@ class SetpointInput:
         self._offboard_thrust = thrust
         self._offboard_cmd = cmd
         self.last_setpoint_s = now_s
+        if self._offboard_trajectory:
+            self._use_trajectory_setpoints(False)
         return True
 
     def _handle_manual(self, now_s: float, sp: ManualSetpoint) -> bool:
