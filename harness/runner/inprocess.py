@@ -134,8 +134,9 @@ class InProcessRun:
     """Vehicle + controller + in-memory link of one scenario run (see the module docstring).
 
     ``policy``: flown instead of the scenario's ``fly`` policy (its options still parse), e.g.
-    an :class:`ActionPolicy`. ``pause_each_tick``: :meth:`step` returns at every tick (off: only
-    for an :class:`ActionPolicy`, or at the end). ``on_progress_line``: gets each of the
+    an :class:`ActionPolicy`. ``pause_each_tick``: :meth:`step` returns at every tick (default:
+    yes, unless the policy is an :class:`ActionPolicy`: then only at its steps; off: at the
+    end). ``on_progress_line``: gets each of the
     vehicle's ``progress t_s=...`` lines (once per sim second), in the vehicle's greenlet.
     """
 
@@ -147,7 +148,7 @@ class InProcessRun:
         seed: int,
         vehicle_options: VehicleOptions | None = None,
         policy: Any = None,
-        pause_each_tick: bool = True,
+        pause_each_tick: bool | None = None,
         on_progress_line: Callable[[str], None] | None = None,
         python: str = sys.executable,
     ) -> None:
@@ -156,6 +157,8 @@ class InProcessRun:
         self.policy = policy
         if isinstance(policy, ActionPolicy):
             policy.run = self
+        if pause_each_tick is None:
+            pause_each_tick = not isinstance(policy, ActionPolicy)
         self.pause_each_tick = pause_each_tick
         self.on_progress_line = on_progress_line
         self.python = python

@@ -1,7 +1,8 @@
 """``sitl sweep SCENARIO --runs N``: the paper's many-runs study, seeds in parallel.
 
-Each run is ``sitl run SCENARIO --seed S --out OUT/seed-NNNN`` (the same launcher, the same
-judgement), S = seed0 .. seed0 + N - 1. Local worker processes by default
+Each run is ``sitl run SCENARIO --in-process --seed S --out OUT/seed-NNNN`` (the same runner,
+the same judgement; ``--two-process``: as two processes, ``sitl run``'s default), S = seed0 ..
+seed0 + N - 1. Local worker processes by default
 (``concurrent.futures``); with ``--scheduler tcp://host:8786`` the runs go to a Dask distributed
 cluster (``pip install 'smp-sitl[cluster]'``; every worker needs smp-sitl installed and the
 scenario file at the same path, and ``--out`` on a shared file system). Writes
@@ -65,7 +66,7 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         metavar="K",
-        help="parallel runs (default: CPU count; each run is two processes)",
+        help="parallel runs (default: CPU count; each run is one process, two with --two-process)",
     )
     p.add_argument(
         "--scheduler",
@@ -112,12 +113,19 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="do not pin each local worker (its run's vehicle and controller) to one CPU",
     )
     p.add_argument(
+        "--two-process",
+        action="store_true",
+        help="run each seed as two processes over UDP, as `sitl run` does by default, instead of "
+        "in one process over the in-memory link (the same truth.csv/controller.csv bytes; "
+        "about 5x the wall time)",
+    )
+    p.add_argument(
         "--exec",
         action="store_true",
         dest="exec_runs",
-        help="exec each run's two processes as `sitl run` does, instead of forking them from a "
-        "per-worker server that has imported their modules once (same processes and results; "
-        "forking saves ~15 %% of a hover_bootstrap run here)",
+        help="with --two-process: exec each run's two processes as `sitl run` does, instead of "
+        "forking them from a per-worker server that has imported their modules once (same "
+        "processes and results; forking saves ~15 %% of a hover_bootstrap run here)",
     )
     p.add_argument(
         "--rescan",
@@ -224,6 +232,7 @@ def run_sweep(
     fork: bool = True,
     force: bool = False,
     run_mcap: bool = False,
+    in_process: bool = True,
 ) -> tuple[list[dict], float]:
     """Run every seed; returns (per-run results sorted by seed, wall time). ``setpoint_m``
     (:func:`setpoint_alt_m`) is read from the scenario if not given. ``lockstep_spin_wall_s``:
@@ -234,7 +243,10 @@ def run_sweep(
     bit for bit, with its tlog). ``fork``: each worker forks its runs' processes from its own
     fork server (:mod:`harness.runner.forkserver`) instead of exec'ing them. ``force``: run
     into an ``out`` that holds files (else :class:`~harness.runner.outdir.OutDirInUseError`).
-    ``run_mcap``: each run also writes its ``run.mcap`` (``sitl run`` does by default)."""
+    ``run_mcap``: each run also writes its ``run.mcap`` (``sitl run`` does by default).
+    ``in_process``: each run in its worker's process over the in-memory link
+    (:mod:`harness.runner.inprocess`; ``fork``, the lockstep spin and the tlog's cost are then
+    moot), else as two processes."""
     check_free(Path(out), force, what="sweep")
     t0 = time.perf_counter()
     if setpoint_m is None:
@@ -257,7 +269,7 @@ def run_sweep(
         vehicle = VehicleOptions(lockstep_spin_wall_s=spin_s, tlog=tlog)
         return [
             (str(scenario.resolve()), s, str(out.resolve()), timeout_s, run_plots, setpoint_m,
-             vehicle, fork, run_mcap)
+             vehicle, fork and not in_process, run_mcap, in_process)
             for s in seeds
         ]  # fmt: skip
 
@@ -329,6 +341,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             tlog=getattr(args, "tlog", False), fork=not getattr(args, "exec_runs", False),
             force=True,  # checked above; out is ours (maybe just created)
             run_mcap=getattr(args, "run_mcap", False),
+            in_process=not getattr(args, "two_process", False),
         )  # fmt: skip
     figures: list[str] = []
     if not args.no_figures:

@@ -67,13 +67,15 @@ def run_seed(
     vehicle_options: VehicleOptions | None = None,
     fork: bool = False,
     mcap: bool = False,
+    in_process: bool = False,
 ) -> dict:
     """Run ``scenario`` with ``seed`` into ``out/seed-NNNN``; returns ``SweepRunResult.to_json()``
     (``setpoint_m``: :func:`setpoint_alt_m` of the scenario, for the failure classification;
     ``vehicle_options``: how the runner starts the vehicle, ``None`` = ``sitl run``'s way;
     ``fork``: start both processes from this worker's fork server, :mod:`harness.runner.forkserver`,
     instead of exec'ing them: the same processes, without their imports in every run;
-    ``mcap``: also write the run's run.mcap)."""
+    ``mcap``: also write the run's run.mcap; ``in_process``: run it as ``sitl run --in-process``
+    does, in this process)."""
     from harness.runner.cli import run_command
 
     d = run_dir(Path(out), seed)
@@ -82,7 +84,7 @@ def run_seed(
     # sweep may write over an earlier one was decided for its --out (sitl sweep --force)
     args = argparse.Namespace(
         scenario=Path(scenario), out=d, seed=seed, no_plots=not plots, timeout=timeout_s,
-        no_progress=True, force=True, mcap=mcap,
+        no_progress=True, force=True, mcap=mcap, in_process=in_process,
     )  # fmt: skip
     evaluations: list[Evaluation] = []  # the run's own reading of truth.csv, reused below
     t0 = time.perf_counter()
