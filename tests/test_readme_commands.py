@@ -1,6 +1,7 @@
-"""Every ``sitl`` / ``fly`` command line in the README's shell blocks is one the programs accept
-(issue 22): the options exist and their values parse, so the README cannot drift from the CLI.
-Each line goes through the real parser (``build_parser().parse_args``), nothing runs."""
+"""Every ``sitl`` / ``fly`` command line in the README's and the user guide's shell blocks is one
+the programs accept (issue 22): the options exist and their values parse, so the docs cannot drift
+from the CLI. Each line goes through the real parser (``build_parser().parse_args``), nothing
+runs."""
 
 from __future__ import annotations
 
@@ -16,8 +17,8 @@ from harness.cli import build_parser as sitl_parser
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def readme_command_lines() -> list[str]:
-    text = (ROOT / "README.md").read_text()
+def readme_command_lines(doc: str = "README.md") -> list[str]:
+    text = (ROOT / doc).read_text()
     out = []
     for lang, block in re.findall(r"```(\w*)\n(.*?)```", text, flags=re.S):
         if lang == "python":
@@ -32,13 +33,14 @@ def readme_command_lines() -> list[str]:
 
 
 LINES = readme_command_lines()
+GUIDE_LINES = readme_command_lines("docs/user-guide.md")
 
 
 def test_the_readme_has_command_lines():
     assert len(LINES) >= 15  # the vehicle, flavours, scenarios, sweeps, fly on each autopilot
 
 
-@pytest.mark.parametrize("line", LINES)
+@pytest.mark.parametrize("line", LINES + GUIDE_LINES)
 def test_readme_command_line_parses(line):
     prog, *args = shlex.split(line)
     parser = sitl_parser() if prog == "sitl" else fly_parser()

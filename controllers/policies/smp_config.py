@@ -56,7 +56,7 @@ class SmpConfig:
     """``None``: keep testing until the flight ends."""
     annealed: bool = True
     eta: float | None = None
-    """eta_0; ``None``: 2e-4 x 100 / N (tuned on the JSBSim quadrotor, docs/learning.md)."""
+    """eta_0; ``None``: 2e-4 x 100 / N (tuned on the JSBSim quadrotor: docs/results.md)."""
     sigma: float | None = 0.03
     """Exploration sigma on thrust (the exploration-amplitude prior). 0.03: the quadrotor's
     thrust gain is ~45 m/s^2 per unit of command, so this is ~1.3 m/s^2 of exploration;
@@ -67,8 +67,7 @@ class SmpConfig:
     :func:`hover_config`'s point-mass default (0.3, 1, 5)."""
     tau: float = 0.02
     """Hover reservoir leak rate (a prior of the method): 0.02 = 1.4 s at 36 Hz. Crashes on the
-    first climb fall with tau: 30 seeds in process, 10 fail at 0.08, 4 at 0.05, 1-2 at 0.02
-    (docs/learning.md)."""
+    first climb fall with tau (the screens: docs/results.md, "Tuning history")."""
     gain: float = ReservoirConfig.gain
     """Reservoir g (both primitives; the defaults of this group are
     :class:`ReservoirConfig`'s, which documents each)."""
