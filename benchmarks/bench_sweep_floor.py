@@ -1,0 +1,125 @@
+"""The study against its physics floor, measured side by side in one run (issue 21, item 2).
+
+    python benchmarks/bench_sweep_floor.py [--scenario scenarios/hover_bootstrap.toml]
+                                           [--runs 10] [--workers 2] [--seed0 0]
+                                           [--out /tmp/bench_sweep_floor] [--two-process]
+
+1. floor: raw JSBSim, the shipped F450 (``FGFDMExec.run()`` at 360 Hz, no Python per step),
+   for the sweep's whole simulated time (runs x the scenario's duration) split over the same
+   number of worker processes, each pinned to its own CPU as a sweep worker is: the wall time
+   of the physics alone, the least a study of that many runs can take here.
+2. sweep: ``sitl sweep``'s ``run_sweep`` of the same runs (in-process by default, as
+   ``sitl sweep``; ``--two-process`` for the old path): its wall time (runs only, no figures or
+   report) and how many passed.
+3. floor again, after the sweep (the VM's speed drifts): the ratio is taken to their mean.
+
+Prints one JSON document: both floors, the sweep's wall time, wall per run, passes, the ratio
+sweep / floor, and, for context, our own aircraft's raw speed (smp_quad, which the runs fly).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+PHYSICS_HZ = 360.0
+
+
+def _jsbsim_steps(model: str, steps: int, cpu: int | None) -> float:
+    """Wall seconds of ``steps`` bare run() calls of a model (in a pool worker)."""
+    if cpu is not None and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {cpu})
+    import jsbsim
+
+    if model == "F450":
+        fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir())
+        fdm.set_debug_level(0)
+        saved = os.dup(1)  # its files' version warnings go to stdout from C++: not ours
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        try:
+            fdm.load_model("F450")
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+            os.close(devnull)
+        fdm.set_dt(1.0 / PHYSICS_HZ)
+        fdm["fcs/throttle-cmd-norm"] = 0.415  # its hover command
+        fdm.run_ic()
+    else:
+        from harness.dynamics.fdm import FdmConfig, QuadrotorFdm
+        from harness.dynamics.state import InnerLoopCommand
+
+        q = QuadrotorFdm(FdmConfig(aircraft=model, physics_hz=PHYSICS_HZ))
+        q.command(InnerLoopCommand(thrust_norm=0.62))
+        fdm = q.jsbsim_exec
+    run = fdm.run
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        run()
+    return time.perf_counter() - t0
+
+
+def physics_floor(model: str, sim_s_total: float, workers: int) -> float:
+    """Wall time of ``sim_s_total`` seconds of ``model`` physics on ``workers`` processes."""
+    steps = round(sim_s_total * PHYSICS_HZ / workers)
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    pins = [cpus[i % len(cpus)] if len(cpus) >= workers else None for i in range(workers)]
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        ex.submit(int, 0).result()  # the pool is up before the clock starts
+        t0 = time.perf_counter()
+        list(ex.map(_jsbsim_steps, [model] * workers, [steps] * workers, pins))
+        return time.perf_counter() - t0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenario", type=Path, default=Path("scenarios/hover_bootstrap.toml"))
+    p.add_argument("--runs", type=int, default=10)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed0", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("/tmp/bench_sweep_floor"))
+    p.add_argument("--two-process", action="store_true", help="sweep as two processes a run")
+    a = p.parse_args(argv)
+
+    from harness.scenario import load_scenario
+    from harness.study.cli import run_sweep
+
+    duration = load_scenario(a.scenario).duration_s
+    sim_total = a.runs * duration
+    floor_before = physics_floor("F450", sim_total, a.workers)
+    ours_before = physics_floor("smp_quad", sim_total, a.workers)
+    seeds = list(range(a.seed0, a.seed0 + a.runs))
+    results, sweep_wall = run_sweep(
+        a.scenario, seeds, a.out, workers=a.workers, progress=False, force=True,
+        in_process=not a.two_process,
+    )  # fmt: skip
+    floor_after = physics_floor("F450", sim_total, a.workers)
+    floor = (floor_before + floor_after) / 2.0
+    passed = sum(bool(r["passed"]) for r in results)
+    report = {
+        "scenario": str(a.scenario),
+        "runs": a.runs,
+        "workers": a.workers,
+        "execution": "two-process" if a.two_process else "in-process",
+        "sim_time_s_total": sim_total,
+        "floor_f450_s": {"before": floor_before, "after": floor_after, "mean": floor},
+        "smp_quad_raw_s": ours_before,
+        "sweep_wall_s": sweep_wall,
+        "wall_per_run_s": sorted(r["wall_time_s"] for r in results if r.get("wall_time_s")),
+        "passed": passed,
+        "ratio_sweep_to_floor": sweep_wall / floor,
+        "ratio_smp_quad_to_f450": ours_before / floor_before,
+        "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
+    }
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
