@@ -115,9 +115,11 @@ PREARM_REPORT_PERIOD_S = 30.0
 #: SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) -> message ids we have.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
     1: (105,),  # RAW_SENSORS: HIGHRES_IMU (stands in for RAW_IMU)
-    2: (1, 24, 245),  # EXTENDED_STATUS: SYS_STATUS, GPS_RAW_INT, EXTENDED_SYS_STATE
+    # EXTENDED_STATUS: SYS_STATUS, GPS_RAW_INT, EXTENDED_SYS_STATE, POSITION_TARGET_GLOBAL_INT
+    2: (1, 24, 245, 87),
     6: (33, 32),  # POSITION: GLOBAL_POSITION_INT, LOCAL_POSITION_NED
     10: (30,),  # EXTRA1: ATTITUDE
+    11: (74,),  # EXTRA2: VFR_HUD
     12: (147, 132, 141, 2),  # EXTRA3: BATTERY_STATUS, DISTANCE_SENSOR, ALTITUDE, SYSTEM_TIME
 }
 DATA_STREAMS[0] = tuple(m for ids in DATA_STREAMS.values() for m in ids)  # ALL
@@ -204,6 +206,12 @@ class ArduCopterConventions(AutopilotConventions):
         self, base_mode: int, custom: int
     ) -> tuple[FlightMode | None, int | None, str]:
         return self._mode(float(base_mode), float(custom))
+
+    def command_int_position(self, frame: int, x: int, y: int, z: float) -> tuple[float, ...]:
+        """ArduPilot reads COMMAND_INT's x/y as degrees * 1e7 in the global frames only."""
+        if frame in (0, 3, 5, 6, 10, 11):
+            return x * 1e-7, y * 1e-7, float(z)
+        return float(x), float(y), float(z)
 
     def command_input_problem(self, command_id: int, params: list[float]) -> str | None:
         """ArduPilot's SITL traps floating-point exceptions: a NaN or Inf that it compares or

@@ -238,6 +238,21 @@ class Commander(
         """The last MANUAL_CONTROL sticks (None before any)."""
         return self._manual
 
+    def flown_setpoint(self) -> TrajectorySetpoint | None:
+        """What the position controller flew last tick (POSITION_TARGET_LOCAL_NED), or None
+        when it is not flying (disarmed, attitude setpoints, manual attitude modes)."""
+        if not self.armed or self.task is None:
+            return None
+        if self.mode == FlightMode.OFFBOARD and not self._offboard_trajectory:
+            return None
+        return self.position_control.last_setpoint
+
+    def orbit_status(self) -> dict | None:
+        """The orbit being flown (ORBIT_EXECUTION_STATUS): radius, centre, height; else None."""
+        if self.mode != FlightMode.ORBIT or self.task is None or not self.armed:
+            return None
+        return self.task.status() or None
+
     def _use_trajectory_setpoints(self, trajectory: bool) -> None:
         """OFFBOARD follows the kind of setpoint that came last; a switch to position-type
         targets in OFFBOARD starts its task afresh."""

@@ -1,7 +1,8 @@
 """Message handlers of :class:`~harness.mavlink.server.VehicleServer` other than the
 parameter protocol: heartbeat, SET_MODE, data-stream requests, PING, TIMESYNC, MAVFTP refusal,
 COMMAND_LONG/COMMAND_INT (stream commands here, the rest via the commander), setpoints
-(SET_ATTITUDE_TARGET, MANUAL_CONTROL, with the lockstep answer bookkeeping) and the mission
+(SET_ATTITUDE_TARGET, SET_POSITION_TARGET_LOCAL_NED/_GLOBAL_INT, MANUAL_CONTROL, with the
+lockstep answer bookkeeping) and the mission
 protocol of a vehicle that stores no mission.
 
 A mixin of ``VehicleServer``; split off so that what each message does reads in one place.
@@ -16,6 +17,7 @@ from harness.autopilot.commander import (
     MAV_RESULT_DENIED,
     AttitudeSetpoint,
     ManualSetpoint,
+    PositionTarget,
 )
 from harness.dynamics.state import fast_constructor
 from harness.mavlink import telemetry as tm
@@ -41,11 +43,14 @@ from harness.mavlink.server_constants import (
     _MISSION_TYPES,
     _MISSION_UNSUPPORTED,
     _SET_MODE,
+    _SET_POSITION_TARGET_GLOBAL_INT,
     SEV_ERROR,
 )
 
 #: AttitudeSetpoint by position (its frozen __init__ costs ~2.5x; one setpoint a tick)
 _new_attitude_setpoint = fast_constructor(AttitudeSetpoint)
+#: PositionTarget by position (likewise: a position-target client sends one a tick)
+_new_position_target = fast_constructor(PositionTarget)
 
 
 class MessageHandlers:
@@ -93,13 +98,12 @@ class MessageHandlers:
     def _on_command(self, m, src_sys, src_comp):
         self.stats["commands"] += 1
         cmd = int(m.command)
+        frame = None
         if m.get_msgId() == _COMMAND_INT:
             frame = int(m.frame)
-            global_frame = frame in (0, 3, 5, 6, 10, 11)
-            scale = 1e-7 if global_frame else 1.0
-            x = m.x * scale if global_frame else float(m.x)
-            y = m.y * scale if global_frame else float(m.y)
-            p = [m.param1, m.param2, m.param3, m.param4, x, y, m.z]
+            # x/y/z -> params 5-7 the dialect's way (PX4: lat/lon * 1e7 whatever the frame)
+            x, y, z = self.conventions.command_int_position(frame, int(m.x), int(m.y), m.z)
+            p = [m.param1, m.param2, m.param3, m.param4, x, y, z]
         else:
             p = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
         problem = self.conventions.command_input_problem(cmd, p)
@@ -108,10 +112,10 @@ class MessageHandlers:
             self._text(SEV_ERROR, problem)
             result = MAV_RESULT_DENIED
         else:
-            result = self._execute_command(cmd, p)
+            result = self._execute_command(cmd, p, frame)
         self._replies.append(self.telemetry.command_ack(cmd, result, src_sys, src_comp))
 
-    def _execute_command(self, cmd: int, p: list[float]) -> int:
+    def _execute_command(self, cmd: int, p: list[float], frame: int | None = None) -> int:
         sched = self.scheduler
         if cmd in _MESSAGE_ID_COMMANDS:
             mid = _integer_param(p[0], _MAX_MESSAGE_ID)
@@ -129,7 +133,9 @@ class MessageHandlers:
         if cmd == _CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             sched.request_once(tm.AUTOPILOT_VERSION)
             return MAV_RESULT_ACCEPTED
-        return int(self.commander.handle_command(self._now_s, cmd, p, self._last_state))
+        return int(
+            self.commander.handle_command(self._now_s, cmd, p, self._last_state, frame=frame)
+        )
 
     def _count_setpoint(self, accepted: bool, time_boot_ms: int | None) -> int:
         if not accepted:
@@ -157,6 +163,25 @@ class MessageHandlers:
             m.time_boot_ms,
         )
         ok = self.commander.handle_setpoint(self._now_s, sp)
+        return self._count_setpoint(ok, int(m.time_boot_ms))
+
+    def _on_set_position_target(self, m, src_sys, src_comp):
+        """SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT (lat/lon degrees * 1e7 -> degrees); the
+        commander reads frames and type_mask as PX4 does (or refuses, counted). An accepted
+        target answers a lockstep burst like an attitude setpoint."""
+        is_global = m.get_msgId() == _SET_POSITION_TARGET_GLOBAL_INT
+        if is_global:
+            x, y = m.lat_int * 1e-7, m.lon_int * 1e-7
+            z = m.alt
+        else:
+            x, y, z = m.x, m.y, m.z
+        # coordinate_frame, type_mask, x, y, z, vx, vy, vz, afx, afy, afz, yaw, yaw_rate,
+        # is_global, time_boot_ms
+        target = _new_position_target(
+            int(m.coordinate_frame), int(m.type_mask), x, y, z, m.vx, m.vy, m.vz,
+            m.afx, m.afy, m.afz, m.yaw, m.yaw_rate, is_global, int(m.time_boot_ms),
+        )  # fmt: skip
+        ok = self.commander.handle_position_target(self._now_s, target)
         return self._count_setpoint(ok, int(m.time_boot_ms))
 
     def _on_manual_control(self, m, src_sys, src_comp):

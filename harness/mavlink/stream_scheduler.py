@@ -22,8 +22,12 @@ from harness.mavlink.message_ids import (
     HIGHRES_IMU,
     HOME_POSITION,
     LOCAL_POSITION_NED,
+    ORBIT_EXECUTION_STATUS,
+    POSITION_TARGET_GLOBAL_INT,
+    POSITION_TARGET_LOCAL_NED,
     SYS_STATUS,
     SYSTEM_TIME,
+    VFR_HUD,
 )
 
 #: Fixed order of a burst; LOCAL_POSITION_NED is the controller's clock message and goes last.
@@ -38,6 +42,10 @@ BURST_ORDER: tuple[int, ...] = (
     GPS_RAW_INT,
     GLOBAL_POSITION_INT,
     ALTITUDE,
+    VFR_HUD,
+    POSITION_TARGET_LOCAL_NED,
+    POSITION_TARGET_GLOBAL_INT,
+    ORBIT_EXECUTION_STATUS,
     DISTANCE_SENSOR,
     HIGHRES_IMU,
     ATTITUDE_QUATERNION,
@@ -59,6 +67,11 @@ DEFAULT_INTERVALS_S: dict[int, float | None] = {
     GPS_RAW_INT: 1 / 5,
     GLOBAL_POSITION_INT: 1 / 10,
     ALTITUDE: 1 / 10,
+    # PX4 onboard rates; the position targets and the orbit status go out only while flown
+    VFR_HUD: 1 / 10,
+    POSITION_TARGET_LOCAL_NED: 1 / 10,
+    POSITION_TARGET_GLOBAL_INT: 1 / 10,
+    ORBIT_EXECUTION_STATUS: 1 / 5,
     DISTANCE_SENSOR: 1 / 10,
     HIGHRES_IMU: EVERY_TICK,
     ATTITUDE_QUATERNION: 1 / 10,

@@ -48,13 +48,18 @@ from harness.mavlink.message_ids import (
     MESSAGE_INTERVAL,
     MISSION_ACK,
     MISSION_COUNT,
+    ORBIT_EXECUTION_STATUS,
     PARAM_VALUE,
     PING,
+    POSITION_TARGET_GLOBAL_INT,
+    POSITION_TARGET_LOCAL_NED,
     STATUSTEXT,
     SYS_STATUS,
     SYSTEM_TIME,
     TIMESYNC,
+    VFR_HUD,
 )
+from harness.mavlink.nav_stream_encoders import NavStreamEncoders
 from harness.mavlink.reply_encoders import _REFUSED_COUNTERS, ReplyEncoders
 from harness.mavlink.stream_encoders import (
     _EARTH_MAG_NED_GAUSS,
@@ -167,7 +172,7 @@ __all__ = [
 ]
 
 
-class TelemetryEncoder(StreamEncoders, ReplyEncoders):
+class TelemetryEncoder(StreamEncoders, NavStreamEncoders, ReplyEncoders):
     """Encodes the vehicle's messages with a shared :class:`Framer` (same bytes to every link)."""
 
     def __init__(self, framer: Framer, commander: Commander, server_stats: dict | None = None):
@@ -210,6 +215,10 @@ class TelemetryEncoder(StreamEncoders, ReplyEncoders):
             GPS_RAW_INT: self._gps_raw_int,
             GLOBAL_POSITION_INT: self._global_position_int,
             ALTITUDE: self._altitude,
+            VFR_HUD: self._vfr_hud,
+            POSITION_TARGET_LOCAL_NED: self._position_target_local_ned,
+            POSITION_TARGET_GLOBAL_INT: self._position_target_global_int,
+            ORBIT_EXECUTION_STATUS: self._orbit_execution_status,
             DISTANCE_SENSOR: self._distance_sensor,
             HIGHRES_IMU: self._highres_imu,
             ATTITUDE_QUATERNION: self._attitude_quaternion,
