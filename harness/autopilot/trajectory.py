@@ -66,7 +66,8 @@ class StraightLine:
     """An acceleration-limited reference point that travels to a target and stops on it.
 
     Each :meth:`step` aims the reference's velocity along the line to the target at
-    ``min(cruise, sqrt(2 a d))`` (``d`` the remaining distance: the braking curve), changes it by
+    ``min(cruise, sqrt(2 a d))`` (``d`` the remaining distance: the braking curve, in its
+    discrete-time form), changes it by
     at most the acceleration limits times ``dt``, and moves the reference; it lands exactly on
     the target instead of stepping past it. The output is the reference position with its
     velocity as the feed-forward, which the position controller tracks.
@@ -112,7 +113,10 @@ class StraightLine:
         if abs(uz) > 1e-9:
             vmax = min(vmax, (speed_up if uz < 0 else speed_down) / abs(uz))
             amax = min(amax, acc_z / abs(uz))
-        speed = min(vmax, math.sqrt(2.0 * amax * dist))
+        # the braking curve of a discrete-time reference: it stops on the target decelerating
+        # at most amax per step (the continuous sqrt(2 a d) would overshoot, then jump)
+        h = 0.5 * amax * dt_s
+        speed = min(vmax, math.sqrt(2.0 * amax * dist + h * h) - h)
         wx, wy, wz = ux * speed, uy * speed, uz * speed
         # change the velocity by at most the acceleration limits (horizontal, vertical)
         ex, ey, ez = wx - vx, wy - vy, wz - vz
