@@ -5,6 +5,7 @@ SET_POSITION_TARGET_* frames and type masks) and the refusals."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -70,6 +71,20 @@ def test_constrain_xy_keeps_the_position_term_first():
     assert constrain_xy((6.0, 8.0), (3.0, 0.0), 5.0) == pytest.approx((3.0, 4.0))
     v = constrain_xy((3.0, 0.0), (0.0, 10.0), 5.0)
     assert v[0] == pytest.approx(3.0) and math.hypot(*v) == pytest.approx(5.0)
+
+
+def test_straight_line_jerk_limit_reaches_cruise_without_overshoot():
+    line = StraightLine()
+    line.reset((0.0, 0.0, 0.0))
+    speeds, accs = [], []
+    for _ in range(36 * 30):
+        sp = line.step(DT, (40.0, 0.0, 0.0), 5.0, 3.0, 1.5, 3.0, 3.0, jerk=4.0)
+        speeds.append(sp.vel_ned_mps[0])
+        accs.append(sp.acc_ned_mps2[0] if math.isfinite(sp.acc_ned_mps2[0]) else 0.0)
+        if line.arrived:
+            break
+    jerks = [abs(b - a) / DT for a, b in itertools.pairwise(accs[:-1])]
+    assert line.arrived and max(speeds) <= 5.0 + 1e-9 and max(jerks) <= 4.0 * 1.01
 
 
 def test_straight_line_brakes_onto_the_target_within_its_limits():
@@ -175,7 +190,7 @@ def test_px4_reading_of_frames_masks_and_bad_targets():
         (target(1.0, 2.0, -3.0, frame=7), "frame 7 unsupported"),
         (target(1, 2, 3, mask=1 | 2 | 4 | 8 | 16 | 32 | 512), "force not supported"),
         (target(91.0, 0.0, 10.0, frame=5, glob=True), "invalid position"),
-        (target(52.0, 13.0, 10.0, frame=3, glob=True), "invalid coordinate frame 3"),
+        (target(52.0, 13.0, 10.0, frame=3, glob=True), "frame 3 unsupported"),
     ]:
         sp, why = to_local(bad, st, home, 50.0, 50.0)
         assert sp is None and reason in why, (bad, why)

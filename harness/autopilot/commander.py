@@ -247,6 +247,16 @@ class Commander(
             return None
         return self.position_control.last_setpoint
 
+    def goal_ned_m(self) -> tuple[float, float, float] | None:
+        """Where the position-controlled mode is going (POSITION_TARGET_GLOBAL_INT), falling
+        back to what was flown last tick; None when the position controller is not flying."""
+        sp = self.flown_setpoint()
+        if sp is None:
+            return None
+        assert self.task is not None
+        goal = self.task.goal_ned_m()
+        return goal if goal is not None else sp.pos_ned_m
+
     def orbit_status(self) -> dict | None:
         """The orbit being flown (ORBIT_EXECUTION_STATUS): radius, centre, height; else None."""
         if self.mode != FlightMode.ORBIT or self.task is None or not self.armed:

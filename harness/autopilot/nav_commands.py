@@ -7,7 +7,8 @@
 - MAV_CMD_DO_REPOSITION (192, MAVSDK's ``goto_location``): only with param 2 = 1
   (MAV_DO_REPOSITION_FLAGS_CHANGE_MODE; else UNSUPPORTED, as current PX4): AUTO.LOITER at
   param 5/6 (lat/lon; NaN: here), param 7 (AMSL; NaN: the current altitude), param 4 yaw
-  (radians, as PX4 reads it and MAVSDK sends it; NaN: keep), param 1 ground speed (> 0). The
+  (radians, as PX4 reads it and MAVSDK sends it; NaN: keep), param 1 ground speed (> 0; else
+  the current cruise speed, DO_CHANGE_SPEED's or ``MPC_XY_CRUISE``). The
   target is used only while armed (PX4's navigator drops it when disarmed); outside the
   geofence or not a valid place, the vehicle holds where it is and says why.
 - MAV_CMD_DO_ORBIT (34): ORBIT (see :mod:`~harness.autopilot.flight_modes.orbit`); refused on
@@ -146,7 +147,8 @@ class NavigationCommands:
         if why is not None:
             self._text(SEV_CRITICAL, "Reposition is outside geofence" if target else why)
             return MAV_RESULT_ACCEPTED
-        self.cruise_speed_mps = p[0] if math.isfinite(p[0]) and p[0] > 0 else None
+        if math.isfinite(p[0]) and p[0] > 0:  # a ground speed; else the current cruise
+            self.cruise_speed_mps = p[0]
         self.task = Hold(target, yaw_rad=p[3] if math.isfinite(p[3]) else math.nan)
         return MAV_RESULT_ACCEPTED
 

@@ -263,6 +263,7 @@ PX4_DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _f("MPC_ACC_HOR", 3.0, 2.0, 15.0, "Horizontal acceleration in the auto modes", "m/s^2"),
     _f("MPC_ACC_UP_MAX", 4.0, 2.0, 15.0, "Upward acceleration in the auto modes", "m/s^2"),
     _f("MPC_ACC_DOWN_MAX", 3.0, 2.0, 15.0, "Downward acceleration in the auto modes", "m/s^2"),
+    _f("MPC_JERK_AUTO", 4.0, 1.0, 80.0, "Jerk limit of the auto modes' trajectories", "m/s^3"),
     _f("MPC_YAWRAUTO_MAX", 45.0, 5.0, 360.0, "Yaw rate in the auto modes", "deg/s"),
     _f("MPC_TKO_SPEED", 1.5, 1.0, 5.0, "Take-off climb rate", "m/s"),
     _f("MPC_TILTMAX_LND", 12.0, 5.0, 89.0, "Maximum tilt while lifting off", "deg"),

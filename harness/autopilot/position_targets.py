@@ -104,14 +104,15 @@ def to_local(
     """PX4's reading of ``t`` (module docstring): (setpoint, None) or (None, why refused)."""
     tm = int(t.type_mask)
     frame = int(t.coordinate_frame)
-    name = "SET_POSITION_TARGET_GLOBAL_INT" if t.is_global else "SET_POSITION_TARGET_LOCAL_NED"
+    # (STATUSTEXT holds 50 characters: short names)
+    name = "Global target" if t.is_global else "Position target"
     vel = (_value(t.vx, bool(tm & TM_VX)), _value(t.vy, bool(tm & TM_VY)),
            _value(t.vz, bool(tm & TM_VZ)))  # fmt: skip
     acc = (_value(t.afx, bool(tm & TM_AX)), _value(t.afy, bool(tm & TM_AY)),
            _value(t.afz, bool(tm & TM_AZ)))  # fmt: skip
     if t.is_global:
         if frame not in GLOBAL_FRAMES:
-            return None, f"{name} invalid coordinate frame {frame}"
+            return None, f"{name}: frame {frame} unsupported"
         pos = (_NAN, _NAN, _NAN)
         if not tm & TM_POSITION:
             if home_alt_msl_m is None or ground_alt_msl_m is None:
@@ -130,7 +131,7 @@ def to_local(
             pos = (ne[0], ne[1], z)
     else:
         if frame not in LOCAL_FRAMES:
-            return None, f"{name} coordinate frame {frame} unsupported"
+            return None, f"{name}: frame {frame} unsupported"
         if frame == FRAME_LOCAL_NED:
             pos = (_value(t.x, bool(tm & TM_X)), _value(t.y, bool(tm & TM_Y)),
                    _value(t.z, bool(tm & TM_Z)))  # fmt: skip
@@ -140,12 +141,12 @@ def to_local(
             vel = (_NAN, _NAN, _NAN) if tm & TM_VELOCITY else _rotate_body(q, vel)
             acc = (_NAN, _NAN, _NAN) if tm & TM_ACCELERATION else _rotate_body(q, acc)
     if any(map(math.isfinite, acc)) and tm & TM_FORCE:
-        return None, f"{name} force not supported"
+        return None, f"{name}: force not supported"
     sp = TrajectorySetpoint(
         pos, vel, acc, _value(t.yaw, bool(tm & TM_YAW)), _value(t.yaw_rate, bool(tm & TM_YAW_RATE))
     )
     if not sp.valid():
-        return None, f"{name} invalid"
+        return None, f"{name} invalid: an axis without setpoint"
     return sp, None
 
 

@@ -63,25 +63,35 @@ def hold_at(
 
 
 class StraightLine:
-    """An acceleration-limited reference point that travels to a target and stops on it.
+    """A jerk- and acceleration-limited reference point that travels to a target and stops on it.
 
     Each :meth:`step` aims the reference's velocity along the line to the target at
-    ``min(cruise, sqrt(2 a d))`` (``d`` the remaining distance: the braking curve, in its
-    discrete-time form), changes it by
-    at most the acceleration limits times ``dt``, and moves the reference; it lands exactly on
-    the target instead of stepping past it. The output is the reference position with its
-    velocity as the feed-forward, which the position controller tracks.
+    ``min(cruise, sqrt(2 a d'))``, the braking curve (in its discrete-time form, ``d'`` the
+    remaining distance less what the deceleration needs to build up at the jerk limit), turns its
+    acceleration towards what reaching that velocity takes by at most ``jerk * dt``, within the
+    acceleration limits, and moves the reference; it lands exactly on the target instead of
+    stepping past it. The output is the reference position with its velocity and acceleration as
+    the feed-forward, which the position controller tracks (PX4's auto modes smooth their
+    trajectories the same way, with ``MPC_JERK_AUTO`` and ``MPC_ACC_HOR``).
     """
 
     def __init__(self) -> None:
         self.pos: tuple[float, float, float] | None = None
         self.vel: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.acc: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.arrived = False
 
     def reset(self, pos: tuple[float, float, float], vel=(0.0, 0.0, 0.0)) -> None:
         self.pos = (float(pos[0]), float(pos[1]), float(pos[2]))
         self.vel = (float(vel[0]), float(vel[1]), float(vel[2]))
+        self.acc = (0.0, 0.0, 0.0)
         self.arrived = False
+
+    def _stop_on(self, target: tuple[float, float, float]) -> TrajectorySetpoint:
+        self.pos = (target[0], target[1], target[2])
+        self.vel = self.acc = (0.0, 0.0, 0.0)
+        self.arrived = True
+        return TrajectorySetpoint(pos_ned_m=self.pos, vel_ned_mps=self.vel)
 
     def step(
         self,
@@ -92,18 +102,16 @@ class StraightLine:
         speed_down: float,
         acc_xy: float,
         acc_z: float,
+        jerk: float = math.inf,
     ) -> TrajectorySetpoint:
         assert self.pos is not None, "reset() first"
         px, py, pz = self.pos
         dx, dy, dz = target[0] - px, target[1] - py, target[2] - pz
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         vx, vy, vz = self.vel
-        if dist < 1e-4:
-            self.pos = (target[0], target[1], target[2])
-            self.vel = (0.0, 0.0, 0.0)
-            self.arrived = True
-            return TrajectorySetpoint(pos_ned_m=self.pos, vel_ned_mps=self.vel)
-        ux, uy, uz = dx / dist, dy / dist, dz / dist
+        if dist < 1e-4 and abs(vx) + abs(vy) + abs(vz) < 1e-3:
+            return self._stop_on(target)
+        ux, uy, uz = (dx / dist, dy / dist, dz / dist) if dist > 0 else (0.0, 0.0, 0.0)
         uh = math.hypot(ux, uy)
         vmax = math.inf
         amax = math.inf
@@ -113,28 +121,51 @@ class StraightLine:
         if abs(uz) > 1e-9:
             vmax = min(vmax, (speed_up if uz < 0 else speed_down) / abs(uz))
             amax = min(amax, acc_z / abs(uz))
-        # the braking curve of a discrete-time reference: it stops on the target decelerating
-        # at most amax per step (the continuous sqrt(2 a d) would overshoot, then jump)
+        if not math.isfinite(amax):
+            amax = min(acc_xy, acc_z)
+        # the braking curve of a discrete-time reference, started earlier by the distance the
+        # deceleration takes to build up at the jerk limit
+        along = vx * ux + vy * uy + vz * uz
+        ramp = max(along, 0.0) * amax / jerk if math.isfinite(jerk) and jerk > 0 else 0.0
+        d_eff = max(dist - ramp, 0.0)
         h = 0.5 * amax * dt_s
-        speed = min(vmax, math.sqrt(2.0 * amax * dist + h * h) - h)
+        speed = min(vmax, math.sqrt(2.0 * amax * d_eff + h * h) - h)
         wx, wy, wz = ux * speed, uy * speed, uz * speed
-        # change the velocity by at most the acceleration limits (horizontal, vertical)
+        if dt_s <= 0.0:
+            return TrajectorySetpoint(pos_ned_m=self.pos, vel_ned_mps=self.vel)
+        # the acceleration towards it: what reaches it this step, or, with a jerk limit, the
+        # velocity-space braking curve sqrt(2 J |dv|) (so that the acceleration is back at 0
+        # when the velocity arrives: no overshoot of the cruise speed)
         ex, ey, ez = wx - vx, wy - vy, wz - vz
-        eh = math.hypot(ex, ey)
-        lim_h = acc_xy * dt_s
-        if eh > lim_h > 0.0:
-            ex, ey = ex * lim_h / eh, ey * lim_h / eh
-        lim_z = acc_z * dt_s
-        ez = max(-lim_z, min(lim_z, ez))
-        vx, vy, vz = vx + ex, vy + ey, vz + ez
+        ax, ay, az = ex / dt_s, ey / dt_s, ez / dt_s
+        if math.isfinite(jerk) and jerk > 0:
+            en = math.sqrt(ex * ex + ey * ey + ez * ez)
+            hj = 0.5 * jerk * dt_s
+            a_cap = math.sqrt(2.0 * jerk * en + hj * hj) - hj
+            an = math.sqrt(ax * ax + ay * ay + az * az)
+            if an > a_cap:
+                ax, ay, az = ax * a_cap / an, ay * a_cap / an, az * a_cap / an
+        ah = math.hypot(ax, ay)
+        if ah > acc_xy > 0.0:
+            ax, ay = ax * acc_xy / ah, ay * acc_xy / ah
+        az = max(-acc_z, min(acc_z, az))
+        # ... reached from the last one at the jerk limit
+        if math.isfinite(jerk) and jerk > 0:
+            lim = jerk * dt_s
+            bx, by, bz = self.acc
+            jx, jy, jz = ax - bx, ay - by, az - bz
+            jh = math.hypot(jx, jy)
+            if jh > lim:
+                jx, jy = jx * lim / jh, jy * lim / jh
+            jz = max(-lim, min(lim, jz))
+            ax, ay, az = bx + jx, by + jy, bz + jz
+        vx, vy, vz = vx + ax * dt_s, vy + ay * dt_s, vz + az * dt_s
         nx, ny, nz = px + vx * dt_s, py + vy * dt_s, pz + vz * dt_s
         # stepped onto or past the target: stop there
         if (target[0] - nx) * ux + (target[1] - ny) * uy + (target[2] - nz) * uz <= 0.0:
-            self.pos = (target[0], target[1], target[2])
-            self.vel = (0.0, 0.0, 0.0)
-            self.arrived = True
-        else:
-            self.pos = (nx, ny, nz)
-            self.vel = (vx, vy, vz)
-            self.arrived = False
-        return TrajectorySetpoint(pos_ned_m=self.pos, vel_ned_mps=self.vel)
+            return self._stop_on(target)
+        self.pos = (nx, ny, nz)
+        self.vel = (vx, vy, vz)
+        self.acc = (ax, ay, az)
+        self.arrived = False
+        return TrajectorySetpoint(pos_ned_m=self.pos, vel_ned_mps=self.vel, acc_ned_mps2=self.acc)

@@ -2,9 +2,11 @@
 VFR_HUD, POSITION_TARGET_LOCAL_NED, POSITION_TARGET_GLOBAL_INT and ORBIT_EXECUTION_STATUS.
 
 As PX4 sends them: the position targets only while the position controller flies (armed, in a
-position-controlled mode; what it flew this tick, axes it does not control flagged ignored in
-``type_mask``), the orbit status only while orbiting (radius signed, centre as lat/lon * 1e7,
-altitude AMSL, frame MAV_FRAME_GLOBAL), VFR_HUD always (no airspeed sensor: the airspeed field
+position-controlled mode): LOCAL_NED what it flew this tick (the trajectory's point), GLOBAL_INT
+where the mode is going (the goto target, home, the orbit centre: PX4's position setpoint
+triplet), axes without a value flagged ignored in ``type_mask``; the orbit status only while
+orbiting (radius signed, centre as lat/lon * 1e7, altitude AMSL, frame MAV_FRAME_GLOBAL), VFR_HUD
+always (no airspeed sensor: the airspeed field
 carries the ground speed; throttle the mean motor command in percent; altitude AMSL). Local
 positions become global around the estimate (:mod:`harness.autopilot.geo`).
 
@@ -97,7 +99,11 @@ class NavStreamEncoders:
         mask, v = _fields(sp)
         lat = lon = 0
         alt = 0.0
-        n, e, z = sp.pos_ned_m
+        n, e, z = self.commander.goal_ned_m() or sp.pos_ned_m
+        mask &= ~0x7  # the goal's ignore bits, not the flown point's
+        mask |= sum(
+            bit for bit, c in zip(_POS_BITS, (n, e, z), strict=True) if not math.isfinite(c)
+        )
         ref_n, ref_e, ref_z = (float(x) for x in st.pos_ned_m)
         if math.isfinite(n) and math.isfinite(e):
             la, lo = local_to_global(n, e, st.lat_deg, st.lon_deg, ref_n, ref_e, st.alt_msl_m)

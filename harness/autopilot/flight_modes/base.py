@@ -66,10 +66,15 @@ class FlightTask:
     def status(self) -> dict:
         return {}
 
+    def goal_ned_m(self) -> tuple[float, float, float] | None:
+        """Where the task is going (PX4's position_setpoint_triplet.current, which
+        POSITION_TARGET_GLOBAL_INT reports), None when it has no fixed goal."""
+        return None
 
-def line_limits(c: Commander) -> tuple[float, float, float, float, float]:
-    """(cruise speed, climb rate, descent rate, horizontal and vertical acceleration) of the
-    auto modes, with a DO_CHANGE_SPEED / DO_REPOSITION ground speed in force."""
+
+def line_limits(c: Commander) -> tuple[float, float, float, float, float, float]:
+    """(cruise speed, climb rate, descent rate, horizontal and vertical acceleration, jerk) of
+    the auto modes, with a DO_CHANGE_SPEED / DO_REPOSITION ground speed in force."""
     p = c.params
     cruise = min(p["MPC_XY_CRUISE"], p["MPC_XY_VEL_MAX"])
     if c.cruise_speed_mps is not None and math.isfinite(c.cruise_speed_mps):
@@ -77,4 +82,4 @@ def line_limits(c: Commander) -> tuple[float, float, float, float, float]:
     up = min(p["MPC_Z_V_AUTO_UP"], p["MPC_Z_VEL_MAX_UP"])
     down = min(p["MPC_Z_V_AUTO_DN"], p["MPC_Z_VEL_MAX_DN"])
     acc_z = min(p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"])
-    return cruise, up, down, p["MPC_ACC_HOR"], acc_z
+    return cruise, up, down, p["MPC_ACC_HOR"], acc_z, p["MPC_JERK_AUTO"]

@@ -68,9 +68,14 @@ class Hold(FlightTask):
 
     def update(self, c: Commander, now_s: float, state: VehicleState) -> TrajectorySetpoint:
         dt = self._dt(now_s)
-        cruise, up, down, acc_xy, acc_z = line_limits(c)
-        sp = self.line.step(dt, self.target, cruise, up, down, acc_xy, acc_z)
-        return TrajectorySetpoint(sp.pos_ned_m, sp.vel_ned_mps, yaw_rad=self.yaw_hold_rad)
+        cruise, up, down, acc_xy, acc_z, jerk = line_limits(c)
+        sp = self.line.step(dt, self.target, cruise, up, down, acc_xy, acc_z, jerk)
+        return TrajectorySetpoint(
+            sp.pos_ned_m, sp.vel_ned_mps, sp.acc_ned_mps2, yaw_rad=self.yaw_hold_rad
+        )
 
     def status(self) -> dict:
         return {"target_ned_m": self.target}
+
+    def goal_ned_m(self) -> tuple[float, float, float] | None:
+        return self.target

@@ -91,12 +91,14 @@ class Orbit(FlightTask):
                 else 0.0
             )
             tn, te = self._circle_point(theta)
-            cruise, up, down, acc_xy, acc_z = line_limits(c)
-            sp = self.line.step(dt, (tn, te, self.z), cruise, up, down, acc_xy, acc_z)
+            cruise, up, down, acc_xy, acc_z, jerk = line_limits(c)
+            sp = self.line.step(dt, (tn, te, self.z), cruise, up, down, acc_xy, acc_z, jerk)
             if self.line.arrived:
                 self.approaching = False
                 self.theta = theta
-            return TrajectorySetpoint(sp.pos_ned_m, sp.vel_ned_mps, yaw_rad=self._yaw(pos, theta))
+            return TrajectorySetpoint(
+                sp.pos_ned_m, sp.vel_ned_mps, sp.acc_ned_mps2, yaw_rad=self._yaw(pos, theta)
+            )
         self.theta += direction * self.speed_mps / r * dt
         n, e = self._circle_point(self.theta)
         ur = (math.cos(self.theta), math.sin(self.theta))
@@ -121,6 +123,9 @@ class Orbit(FlightTask):
             direction = 1.0 if self.radius_m > 0 else -1.0
             return math.atan2(direction * math.cos(theta), -direction * math.sin(theta))
         return math.nan if self.yaw_hold_rad is None else self.yaw_hold_rad
+
+    def goal_ned_m(self) -> tuple[float, float, float] | None:
+        return (self.center[0], self.center[1], self.z)
 
     def status(self) -> dict:
         return {"radius_m": self.radius_m, "center_ne_m": self.center, "z_ned_m": self.z}

@@ -133,11 +133,14 @@ class ReturnToLaunch(FlightTask):
             target = (hx, hy, self.cruise_z)
         else:  # DESCEND, LOITER
             target = (hx, hy, min(max(self.cruise_z, hz - s.descend_alt_m), hz))
-        cruise, up, down, acc_xy, acc_z = line_limits(c)
-        sp = self.line.step(dt, target, cruise, up, down, acc_xy, acc_z)
+        cruise, up, down, acc_xy, acc_z, jerk = line_limits(c)
+        sp = self.line.step(dt, target, cruise, up, down, acc_xy, acc_z, jerk)
         if self.line.arrived and self.phase in (CLIMB, RETURN, DESCEND):
             self._next(now_s)
-        return TrajectorySetpoint(sp.pos_ned_m, sp.vel_ned_mps, yaw_rad=yaw)
+        return TrajectorySetpoint(sp.pos_ned_m, sp.vel_ned_mps, sp.acc_ned_mps2, yaw_rad=yaw)
 
     def status(self) -> dict:
         return {"phase": self.phase}
+
+    def goal_ned_m(self) -> tuple[float, float, float] | None:
+        return self.home

@@ -45,10 +45,15 @@ class Takeoff(FlightTask):
 
     def update(self, c: Commander, now_s: float, state: VehicleState) -> TrajectorySetpoint:
         dt = self._dt(now_s)
-        cruise, _up, down, acc_xy, acc_z = line_limits(c)
+        cruise, _up, down, acc_xy, acc_z, jerk = line_limits(c)
         up = min(c.params["MPC_TKO_SPEED"], c.params["MPC_Z_VEL_MAX_UP"])
         target = (self.xy[0], self.xy[1], self.target_z)
-        sp = self.line.step(dt, target, cruise, up, down, acc_xy, acc_z)
+        sp = self.line.step(dt, target, cruise, up, down, acc_xy, acc_z, jerk)
         if not c.landed and float(state.pos_ned_m[2]) <= self.target_z + REACHED_M:
             self.finished = True
-        return TrajectorySetpoint(sp.pos_ned_m, sp.vel_ned_mps, yaw_rad=self.yaw_hold_rad)
+        return TrajectorySetpoint(
+            sp.pos_ned_m, sp.vel_ned_mps, sp.acc_ned_mps2, yaw_rad=self.yaw_hold_rad
+        )
+
+    def goal_ned_m(self) -> tuple[float, float, float] | None:
+        return (self.xy[0], self.xy[1], self.target_z)
