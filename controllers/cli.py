@@ -211,14 +211,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None, *, transport=None, policy=None, on_session=None) -> int:
+def main(
+    argv: list[str] | None = None, *, transport=None, policy=None, on_session=None, wall_clock=None
+) -> int:
     """``fly ARGV``; returns the exit status.
 
     For the in-process run (``sitl run --in-process``, harness/runner/inprocess.py), which runs
     this very function: ``transport`` opens the in-memory link instead of ``--connect`` (and
     the caller owns the signals); ``policy`` is flown instead of the subcommand's own (its
     options still parse), e.g. an environment's actions; ``on_session`` gets the session once
-    it is built (its state, e.g. the latest ``estimate``).
+    it is built (its state, e.g. the latest ``estimate``); ``wall_clock`` replaces
+    ``time.monotonic`` for the session's wall-clock waits and link-loss timeout.
     """
     parser = build_parser()
     for problem in plugin_problems().values():  # the other policies still work
@@ -271,6 +274,7 @@ def main(argv: list[str] | None = None, *, transport=None, policy=None, on_sessi
         state_source=state_source,
         transport=transport,
         handle_signals=transport is None,
+        wall_clock=wall_clock,
     )
     try:
         return run_session(cfg, policy, on_session=on_session)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import time
 from pathlib import Path
 
 import pytest
@@ -185,3 +186,23 @@ def test_actions_injected_instead_of_a_policy_fly_the_vehicle(tmp_path):
 
 def test_scenario_file_loads_for_refusal_check():
     assert in_process_refusal(load_scenario(SCENARIOS / "hover_bootstrap.toml")) is None
+
+
+def test_time_held_paused_is_not_link_loss(tmp_path):
+    """The controller's wall clock stops while the caller holds the run (an agent training
+    between steps): a pause longer than fly's link timeout does not end its session."""
+    sc = loads_scenario(
+        HOVER_12S.replace("--setpoint-alt 2.0", "--setpoint-alt 2.0 --link-timeout 1.5")
+    )
+    run = InProcessRun(sc, RunPaths(tmp_path / "paused"), seed=0)
+    try:
+        run.reset()
+        for _ in range(72):
+            run.step()
+        time.sleep(2.0)
+        run.run_to_end()
+        assert run.controller_code == 0
+    finally:
+        run.close()
+    log = (tmp_path / "paused" / "controller.log").read_text()
+    assert "LINK LOST" not in log and "vehicle powered off" in log

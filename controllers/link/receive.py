@@ -8,7 +8,6 @@ transport side of a step reads apart from the phase logic (:mod:`.lifecycle`).
 from __future__ import annotations
 
 import select
-import time
 from collections.abc import Callable
 
 from .commands import CommandManager, CommandState, send_command
@@ -101,11 +100,11 @@ class SessionReceiver:
         """Start-up wait on the wall clock (no vehicle time yet): read until ``handle(msg)`` is
         true; ``action()`` after ``first_action_wall_s``, then every wall second; Ctrl-C ->
         :class:`_AbortError`; ``timeout_wall_s`` -> :class:`_NoVehicleError` (``timeout_error``)."""
-        start = time.monotonic()
+        start = self._wall()
         deadline = start + timeout_wall_s
         next_action = start + first_action_wall_s
         while True:
-            now = time.monotonic()
+            now = self._wall()
             if self._stop_request:
                 raise _AbortError(self._stop_request)
             if now >= deadline:
@@ -155,7 +154,7 @@ class SessionReceiver:
             self._parser.light = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in light)
         self.cmds = CommandManager(self.target_system, self.target_component)
         self._on_heartbeat(msg)
-        self.last_hb_wall = time.monotonic()
+        self.last_hb_wall = self._wall()
         vtype = mavlink.enums["MAV_TYPE"].get(msg.type)
         tname = vtype.name.removeprefix("MAV_TYPE_") if vtype else str(msg.type)
         self.say(
@@ -199,7 +198,7 @@ class SessionReceiver:
                     break
             if self.phase is Phase.DONE:
                 break
-            now = time.monotonic()
+            now = self._wall()
             if now - self.last_hb_wall > self.cfg.link_timeout_s:
                 raise LinkLostError(
                     f"no HEARTBEAT from the autopilot for {now - self.last_hb_wall:.1f} s (wall)"
@@ -239,7 +238,7 @@ class SessionReceiver:
                 and msg.get_srcComponent() == self.target_component
             ):
                 self._on_heartbeat(msg)
-                self.last_hb_wall = time.monotonic()
+                self.last_hb_wall = self._wall()
                 self.last_hb_vehicle_s = self.t_s
             return False
         if mtype == "COMMAND_ACK":

@@ -33,7 +33,9 @@ import math
 import select
 import signal
 import sys
+import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from link_protocol.datagram import DatagramParser
@@ -106,6 +108,9 @@ class SessionConfig:
     transport: object | None = None
     # SIGINT/SIGTERM end the session cleanly; off where the caller owns the signals (in-process)
     handle_signals: bool = True
+    # the wall clock of the start-up waits and the link-loss timeout (default time.monotonic);
+    # the in-process run's does not advance while its caller holds the run paused
+    wall_clock: Callable[[], float] | None = None
 
 
 class Session(SessionReceiver, PhaseMachine, SetpointStream):
@@ -113,6 +118,7 @@ class Session(SessionReceiver, PhaseMachine, SetpointStream):
 
     def __init__(self, config: SessionConfig, policy: Policy, out=None) -> None:
         self.cfg = config
+        self._wall = config.wall_clock or time.monotonic
         self.policy = policy
         self.out = out if out is not None else sys.stderr
         self.link = parse_url(config.url)  # UrlError early, before anything opens

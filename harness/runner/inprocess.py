@@ -178,6 +178,8 @@ class InProcessRun:
         self._main = getcurrent()
         self._awaiting_action = False
         self._estimate = None
+        self._paused_s = 0.0
+        self._pause_t0 = time.monotonic()
         self._logs: list[IO[str]] = []
         self._routing: contextlib.ExitStack | None = None
         self._saved_seed_env: str | None = None
@@ -190,6 +192,20 @@ class InProcessRun:
         if self._awaiting_action:
             return self._estimate
         return getattr(self.session, "estimate", None)
+
+    def run_clock(self) -> float:
+        """``time.monotonic()`` less the time the caller held the run paused between steps:
+        the controller's wall clock (its link-loss timeout must not fire while, say, an agent
+        trains between two steps)."""
+        return time.monotonic() - self._paused_s
+
+    def _switch(self, g: greenlet, value: Any = None) -> Any:
+        """Resume ``g`` until the run pauses again; the time until the next resume is paused."""
+        self._paused_s += time.monotonic() - self._pause_t0
+        try:
+            return g.switch() if value is None else g.switch(value)
+        finally:
+            self._pause_t0 = time.monotonic()
 
     @property
     def done(self) -> bool:
@@ -238,13 +254,14 @@ class InProcessRun:
         self._saved_seed_env = os.environ.get("SITL_SEED")
         os.environ["SITL_SEED"] = str(self.seed)
         self._main = getcurrent()
+        self._paused_s, self._pause_t0 = 0.0, time.monotonic()
         self._ctl = greenlet(self._controller_main, parent=self._main)
         self._veh = greenlet(self._vehicle_main, parent=self._main)
         self._resume_controller()
         if self._ctl.dead:  # e.g. a usage error: the vehicle never starts, as in sitl run
             self._veh = None
             return
-        self._pause = self._veh.switch()
+        self._pause = self._switch(self._veh)
         if self.done:
             self.finish_controller()
 
@@ -257,9 +274,9 @@ class InProcessRun:
         if self._awaiting_action:
             if action is None:
                 raise ValueError("the controller waits for an action: step(AttitudeThrust(...))")
-            self._pause = self._ctl.switch(action)
+            self._pause = self._switch(self._ctl, action)
         else:
-            self._pause = self._veh.switch()
+            self._pause = self._switch(self._veh)
         if self.done:
             self.finish_controller()
             return False
@@ -330,6 +347,7 @@ class InProcessRun:
                 transport=MemoryTransport(self.wire),
                 policy=self.policy,
                 on_session=self._on_session,
+                wall_clock=self.run_clock,
             )
         except SystemExit as exc:  # argparse: usage errors (exit 2), --help
             code = exc.code if isinstance(exc.code, int) else 1
