@@ -38,6 +38,8 @@ ALLOWED_CROSSINGS: set[tuple[str, str]] = {
     ("harness.runner.inprocess", "controllers.cli"),
     ("harness.runner.inprocess", "controllers.link.memory"),
     ("harness.runner.inprocess", "controllers.policies"),
+    # the Gymnasium env (smp_sitl/Hover-v0) on that runner: its actions are fly's AttitudeThrust
+    ("harness.envs.hover", "controllers.policies"),
 }
 
 
