@@ -144,6 +144,12 @@ class NavPeer(Peer):
         hb = self.last.get("HEARTBEAT")
         return bool(hb is not None and hb.base_mode & 128)
 
+    def new_ack(self, cid: int, max_sim_s: float = 1.0) -> int | None:
+        """Fly on until a COMMAND_ACK for ``cid`` newer than now arrives; its result."""
+        n = len(self.acks)
+        self.run_until(lambda p: any(c == cid for _, c, _ in p.acks[n:]), max_sim_s)
+        return next((r for _, c, r in self.acks[n:] if c == cid), None)
+
     def ack(self, cid: int) -> int | None:
         """The result of the last COMMAND_ACK for ``cid``."""
         for _, c, r in reversed(self.acks):

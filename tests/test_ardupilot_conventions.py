@@ -151,7 +151,7 @@ def test_boot_mode_and_mode_numbers(ap):
     conv = ap.conventions
     assert ap.mode is FlightMode.STABILIZED and conv.custom_mode(ap.mode, ap.mode_number) == 0
     assert ap.handle_command(0.1, 176, [1, 4, 0, 0, 0, 0, 0], None) == 0
-    assert ap.mode is FlightMode.HOLD and conv.custom_mode(ap.mode, ap.mode_number) == 4
+    assert ap.mode is FlightMode.GUIDED and conv.custom_mode(ap.mode, ap.mode_number) == 4
     assert ap.handle_set_mode(0.2, 1, 5) == 0
     assert conv.custom_mode(ap.mode, ap.mode_number) == 5
     assert conv.mode_name(ap.mode, ap.mode_number) == "LOITER"
@@ -218,7 +218,7 @@ def test_gcs_failsafe(ap):
     assert ap.mode is FlightMode.OFFBOARD  # FS_GCS_ENABLE = 0: nothing
     ap.params.set("FS_GCS_ENABLE", 1)
     ap.update(10.1, state(10.1, z=-2.0, on_ground=False), False)
-    assert ap.mode is FlightMode.LAND and conv.custom_mode(ap.mode, ap.mode_number) == 6  # RTL
+    assert ap.mode is FlightMode.RTL and conv.custom_mode(ap.mode, ap.mode_number) == 6
     assert (2, "GCS Failsafe") in ap.pop_statustexts()
 
 

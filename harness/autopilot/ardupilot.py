@@ -20,8 +20,8 @@ Mode"):
 - No attitude target for GUID_TIMEOUT (3 s default, at least 0.1 s): level attitude at the
   current yaw target, climb rate 0 (a raw-thrust user falls back to the climb-rate controller);
   the mode does not change. The GCS failsafe (FS_GCS_ENABLE, default 0 = off) runs on the
-  heartbeat of the GCS system id SYSID_MYGCS (255) after FS_GCS_TIMEOUT: RTL (1, 2, 3, 6; flown
-  as LAND here, reported as RTL 6) or LAND (4, 5, 7).
+  heartbeat of the GCS system id SYSID_MYGCS (255) after FS_GCS_TIMEOUT: RTL (1, 2, 3, 6) or
+  LAND (4, 5, 7).
 - Nothing is streamed until asked (SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM; Copter's SRn_
   stream rates default to 0), except HEARTBEAT and STATUSTEXT.
 - Pre-arm checks run while disarmed; failures are reported as ``PreArm: <reason>`` STATUSTEXTs
@@ -32,7 +32,9 @@ Mode"):
 - Parameter values go on the wire as plain floats (C cast), not PX4's bytewise INT32 encoding.
 
 The internal flight modes are shared with PX4 (GUIDED_NOGPS flies as the attitude-control mode,
-GUIDED / LOITER / POSHOLD / BRAKE hold position, RTL and SMART_RTL land in place).
+LOITER / POSHOLD / BRAKE hold position, RTL and SMART_RTL return and land); GUIDED with its
+position/velocity targets, NAV_TAKEOFF, DO_REPOSITION and RTL's settings are in
+:mod:`harness.autopilot.ardupilot_guided`.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from harness.autopilot import ardupilot_guided as guided
 from harness.autopilot.conventions import (
     MAV_AUTOPILOT_ARDUPILOTMEGA,
     MODE_FLAG_CUSTOM,
@@ -84,14 +87,14 @@ TO_INTERNAL: dict[int, FlightMode] = {
     STABILIZE: FlightMode.STABILIZED,
     ACRO: FlightMode.ACRO,
     ALT_HOLD: FlightMode.ALTCTL,
-    GUIDED: FlightMode.HOLD,
+    GUIDED: FlightMode.GUIDED,
     LOITER: FlightMode.HOLD,
-    RTL: FlightMode.LAND,
+    RTL: FlightMode.RTL,
     LAND: FlightMode.LAND,
     POSHOLD: FlightMode.HOLD,
     BRAKE: FlightMode.HOLD,
     GUIDED_NOGPS: FlightMode.OFFBOARD,
-    SMART_RTL: FlightMode.LAND,
+    SMART_RTL: FlightMode.RTL,
 }
 #: Internal mode -> the number reported when the GCS did not pick one (e.g. after a failsafe).
 CANONICAL: dict[FlightMode, int] = {
@@ -104,6 +107,9 @@ CANONICAL: dict[FlightMode, int] = {
     FlightMode.LAND: LAND,
     FlightMode.OFFBOARD: GUIDED_NOGPS,
     FlightMode.TAKEOFF: GUIDED,
+    FlightMode.RTL: RTL,
+    FlightMode.GUIDED: GUIDED,
+    FlightMode.ORBIT: CIRCLE,
 }
 #: Modes with MAV_MODE_FLAG_GUIDED_ENABLED in ArduCopter's base_mode.
 _GUIDED_FLAG_MODES = frozenset({AUTO, GUIDED, LOITER, RTL, CIRCLE, POSHOLD, BRAKE, SMART_RTL})
@@ -179,8 +185,8 @@ class ArduCopterConventions(AutopilotConventions):
 
     # -- identity and modes -----------------------------------------------------------------
     def custom_mode(self, mode: FlightMode, number: int | None) -> int:
-        if number is not None and TO_INTERNAL.get(number) == mode:
-            return number
+        if number is not None and (TO_INTERNAL.get(number) == mode or mode == FlightMode.TAKEOFF):
+            return number  # (a take-off flies inside the mode it was asked in)
         return CANONICAL[mode]
 
     def base_mode(self, mode: FlightMode, number: int | None = None) -> int:
@@ -225,7 +231,7 @@ class ArduCopterConventions(AutopilotConventions):
 
     # -- parameters and streams -------------------------------------------------------------
     def extra_params(self) -> list[ParamSpec]:
-        return list(ARDUPILOT_SPECS)
+        return [*ARDUPILOT_SPECS, *guided.GUIDED_SPECS]
 
     def default_intervals(self, px4_defaults: dict[int, float | None]) -> dict[int, float | None]:
         out: dict[int, float | None] = {m: None for m in px4_defaults}
@@ -316,6 +322,26 @@ class ArduCopterConventions(AutopilotConventions):
             yaw_mode=YawMode.ANGLE, attitude_mode=AttitudeMode.ANGLE,
         )  # fmt: skip
 
+    # -- position control (harness/autopilot/ardupilot_guided.py) ----------------------------
+    text_target_refusals = False  # ArduCopter ignores a target outside GUIDED silently
+
+    def nav_command(
+        self, commander: Commander, now_s: float, command_id: int, params: list[float], frame
+    ) -> int | None:
+        return guided.nav_command(commander, now_s, command_id, params, frame)
+
+    def read_position_target(self, target, state, home_ned_m, home_alt_msl_m, ground_alt_msl_m):
+        return guided.read_target(target, state, home_ned_m, home_alt_msl_m, ground_alt_msl_m)
+
+    def position_target_refusal(self, commander: Commander) -> str | None:
+        return None if commander.mode == FlightMode.GUIDED else "not in GUIDED"
+
+    def task_for(self, commander: Commander):
+        return guided.task_for(commander)
+
+    def after_takeoff(self, commander: Commander) -> tuple[FlightMode, int | None]:
+        return guided.after_takeoff(commander)
+
     # -- failsafes --------------------------------------------------------------------------
     def on_heartbeat(self, now_s: float, src_system: int, params) -> None:
         if src_system == int(params["SYSID_MYGCS"]):
@@ -332,4 +358,4 @@ class ArduCopterConventions(AutopilotConventions):
         if now_s - self._gcs_last_s < p["FS_GCS_TIMEOUT"]:
             return None
         self._gcs_failsafe = True
-        return (FlightMode.LAND, LAND) if act in (4, 5, 7) else (FlightMode.LAND, RTL)
+        return (FlightMode.LAND, LAND) if act in (4, 5, 7) else (FlightMode.RTL, RTL)

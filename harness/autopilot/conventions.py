@@ -20,10 +20,12 @@ from typing import TYPE_CHECKING, ClassVar
 
 from harness.autopilot.modes import MODE_NAMES, FlightMode
 from harness.autopilot.params import ParamSpec
+from harness.autopilot.position_targets import PositionTarget, to_local
 
 if TYPE_CHECKING:  # pragma: no cover
     from harness.autopilot.commander import Commander
     from harness.autopilot.flight_modes.base import FlightTask
+    from harness.autopilot.trajectory import TrajectorySetpoint
     from harness.dynamics.state import InnerLoopCommand, VehicleState
 
 MAV_AUTOPILOT_PX4 = 12
@@ -157,6 +159,20 @@ class AutopilotConventions:
         if x == 2**31 - 1 and y == 2**31 - 1:
             return math.nan, math.nan, float(z)
         return x * 1e-7, y * 1e-7, float(z)
+
+    #: STATUSTEXT for a refused position target (PX4's mavlink_log_critical); ArduCopter is silent
+    text_target_refusals = True
+
+    def read_position_target(
+        self,
+        target: PositionTarget,
+        state: VehicleState,
+        home_ned_m: tuple[float, float, float] | None,
+        home_alt_msl_m: float | None,
+        ground_alt_msl_m: float | None,
+    ) -> tuple[TrajectorySetpoint | None, str | None]:
+        """SET_POSITION_TARGET_* as the dialect reads it: (local setpoint, None) or (None, why)."""
+        return to_local(target, state, home_ned_m, home_alt_msl_m, ground_alt_msl_m)
 
     def position_target_refusal(self, commander: Commander) -> str | None:
         """Why a SET_POSITION_TARGET_* is not taken in the current state, or None (PX4 takes

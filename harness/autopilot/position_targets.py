@@ -166,14 +166,17 @@ class PositionTargetInput:
             why = self.conventions.position_target_refusal(self)
             if why is None:
                 home_alt = self.home_geo[2] if self.home_geo is not None else None
-                sp, why = to_local(target, st, self.home_ned_m, home_alt, self.ground_alt_msl_m)
+                sp, why = self.conventions.read_position_target(
+                    target, st, self.home_ned_m, home_alt, self.ground_alt_msl_m
+                )
             if sp is not None and why is None:
                 why = self._geofence_problem(sp.pos_ned_m)
         if sp is None or why is not None:
             extra["position_targets_rejected"] = extra.get("position_targets_rejected", 0) + 1
             self.stats.setpoints_rejected += 1
             last = self._target_text
-            if why != last[0] or now_s - last[1] >= _TEXT_PERIOD_S:
+            texts = self.conventions.text_target_refusals
+            if texts and (why != last[0] or now_s - last[1] >= _TEXT_PERIOD_S):
                 self._target_text = (why, now_s)
                 self._text(2, str(why))  # MAV_SEVERITY_CRITICAL, as PX4's mavlink_log_critical
             return False

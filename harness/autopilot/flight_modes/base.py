@@ -29,6 +29,24 @@ def position_of(state: VehicleState) -> tuple[float, float, float]:
     return float(p[0]), float(p[1]), float(p[2])
 
 
+def stopping_point(c: Commander, state: VehicleState) -> tuple[float, float, float]:
+    """Where braking at the auto modes' acceleration limits stops the vehicle: its position plus
+    ``v |v| / (2 a)`` (PX4's loiter and ArduCopter's brake aim there, not at where they were
+    engaged)."""
+    pos = position_of(state)
+    if c.landed:
+        return pos
+    vel = state.vel_ned_mps.tolist()
+    a = max(c.params["MPC_ACC_HOR"], 0.1)
+    az = max(min(c.params["MPC_ACC_UP_MAX"], c.params["MPC_ACC_DOWN_MAX"]), 0.1)
+    speed = math.hypot(vel[0], vel[1])
+    return (
+        pos[0] + vel[0] * speed / (2 * a),
+        pos[1] + vel[1] * speed / (2 * a),
+        pos[2] + vel[2] * abs(vel[2]) / (2 * az),
+    )
+
+
 class FlightTask:
     """One mode's setpoint generator (see the module docstring)."""
 

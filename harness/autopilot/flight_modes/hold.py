@@ -13,7 +13,12 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from harness.autopilot.flight_modes.base import FlightTask, line_limits, position_of
+from harness.autopilot.flight_modes.base import (
+    FlightTask,
+    line_limits,
+    position_of,
+    stopping_point,
+)
 from harness.autopilot.modes import FlightMode
 from harness.autopilot.trajectory import StraightLine, TrajectorySetpoint
 
@@ -42,19 +47,8 @@ class Hold(FlightTask):
     def activate(self, c: Commander, now_s: float, state: VehicleState) -> None:
         super().activate(c, now_s, state)
         pos = position_of(state)
-        vel = state.vel_ned_mps.tolist()
-        if c.landed:
-            vel = [0.0, 0.0, 0.0]
-            stop = pos
-        else:
-            a = max(c.params["MPC_ACC_HOR"], 0.1)
-            az = max(min(c.params["MPC_ACC_UP_MAX"], c.params["MPC_ACC_DOWN_MAX"]), 0.1)
-            speed = math.hypot(vel[0], vel[1])
-            stop = (
-                pos[0] + vel[0] * speed / (2 * a),
-                pos[1] + vel[1] * speed / (2 * a),
-                pos[2] + vel[2] * abs(vel[2]) / (2 * az),
-            )
+        vel = [0.0, 0.0, 0.0] if c.landed else state.vel_ned_mps.tolist()
+        stop = stopping_point(c, state)
         req = self.target_request
         if req is None:
             self.target = stop

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from harness.autopilot.flight_modes.base import FlightTask, position_of
+from harness.autopilot.flight_modes.base import FlightTask, stopping_point
 from harness.autopilot.modes import FlightMode
 from harness.autopilot.trajectory import TrajectorySetpoint, finite3, hold_at
 
@@ -58,7 +58,7 @@ class OffboardTrajectory(FlightTask):
                 self.yaw_hold_rad = float(state.euler_rad[2])  # a later hold keeps this heading
             return sp
         if self._hold is None:  # no target yet, or a stale velocity one: brake and hold
-            here = position_of(state)
+            here = stopping_point(c, state)
             at = tuple(
                 r if math.isfinite(r) else h for r, h in zip(self.hold_request, here, strict=True)
             )
