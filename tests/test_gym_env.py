@@ -268,3 +268,15 @@ def test_readme_shows_the_gym_example_and_it_runs():
     returns = dict(re.findall(r"^(random|PD): return (-?[\d.]+)", r.stdout, flags=re.M))
     assert set(returns) == {"random", "PD"}, r.stdout
     assert float(returns["PD"]) > 900 > float(returns["random"])  # 30 s = 1071 steps, <= 1 each
+
+
+def test_docs_tables_are_the_spaces():
+    """docs/gymnasium.md's action and observation tables list spaces.py's fields in order."""
+    text = (ROOT / "docs" / "gymnasium.md").read_text()
+    action = text[text.index("## Action") : text.index("## Observation")]
+    observation = text[text.index("## Observation") : text.index("## Reward")]
+    row = re.compile(r"^\| (\d+) \| `(\w+)` \|", flags=re.M)
+    assert row.findall(action) == [(str(i), f[0]) for i, f in enumerate(ACTION_FIELDS)]
+    assert row.findall(observation) == [(str(i), f[0]) for i, f in enumerate(OBSERVATION_FIELDS)]
+    for name, low, high, _ in ACTION_FIELDS[:2]:
+        assert f"| `{name}` | {low:.4f} | {high:.4f} |" in action
