@@ -155,8 +155,7 @@ def test_out_of_range_actions_are_clipped_and_nan_rejected(tmp_path):
     try:
         wild.reset(seed=3)
         tame.reset(seed=3)
-        low = np.array([f[1] for f in ACTION_FIELDS])
-        high = np.array([f[2] for f in ACTION_FIELDS])
+        low, high = wild.action_space.low, wild.action_space.high
         for k in range(60):
             raw = np.array([2.0, -2.0, 9.0, 3.0]) if k % 2 else np.array([-1e6, 1e6, -9, -1])
             w = wild.step(raw)

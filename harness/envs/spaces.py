@@ -48,15 +48,17 @@ OBSERVATION_FIELDS: tuple[tuple[str, str], ...] = (
     ("err_e_m", "hover target east minus the vehicle's position east [m]"),
 )
 
-ACTION_LOW = np.array([f[1] for f in ACTION_FIELDS], dtype=np.float64)
-ACTION_HIGH = np.array([f[2] for f in ACTION_FIELDS], dtype=np.float64)
+# the bounds as the float32 Box holds them, so that clipping and the space agree exactly
+ACTION_LOW = np.array([f[1] for f in ACTION_FIELDS], dtype=np.float32).astype(np.float64)
+ACTION_HIGH = np.array([f[2] for f in ACTION_FIELDS], dtype=np.float32).astype(np.float64)
+_BOUNDS = tuple(zip(ACTION_LOW.tolist(), ACTION_HIGH.tolist(), strict=True))
+_ACTION_NAMES = tuple(f[0] for f in ACTION_FIELDS)
 _ANGLES = {"roll_rad", "pitch_rad", "yaw_rad"}
 
 
 def action_space() -> spaces.Box:
-    return spaces.Box(
-        low=ACTION_LOW.astype(np.float32), high=ACTION_HIGH.astype(np.float32), dtype=np.float32
-    )
+    low, high = ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32)  # exact
+    return spaces.Box(low=low, high=high, dtype=np.float32)
 
 
 def observation_space() -> spaces.Box:
@@ -74,23 +76,36 @@ def checked_action(action) -> tuple[tuple[float, float, float, float], bool]:
 
     Raises ValueError for a wrong shape or a non-finite component (NaN/inf are rejected, never
     clipped: there is no meaningful nearest setpoint, and nothing non-finite reaches the sim).
+    Plain floats, no array maths: this runs once per step.
     """
+    if isinstance(action, np.ndarray):
+        if action.shape != (len(ACTION_FIELDS),):
+            raise ValueError(f"action must have shape (4,) {_names()}, got shape {action.shape}")
+        values = action.tolist()
+    else:
+        try:
+            values = list(action)
+        except TypeError:
+            raise ValueError(f"action must be 4 numbers {_names()}, got {action!r}") from None
+        if len(values) != len(ACTION_FIELDS):
+            raise ValueError(
+                f"action must have shape (4,) {_names()}, got shape {np.shape(action)}"
+            )
     try:
-        a = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"action must be 4 numbers {_names()}, got {action!r}: {exc}") from None
-    if a.shape != (len(ACTION_FIELDS),):
-        raise ValueError(f"action must have shape (4,) {_names()}, got shape {a.shape}")
-    bad = [ACTION_FIELDS[i][0] for i in range(len(a)) if not math.isfinite(a[i])]
-    if bad:
+        values = [float(v) for v in values]
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be 4 numbers {_names()}, got {action!r}") from None
+    isfinite = math.isfinite
+    if not all(isfinite(v) for v in values):
+        bad = [n for n, v in zip(_ACTION_NAMES, values, strict=True) if not isfinite(v)]
         raise ValueError(
-            f"action has non-finite {', '.join(bad)} ({a.tolist()}): NaN/inf actions are "
+            f"action has non-finite {', '.join(bad)} ({values}): NaN/inf actions are "
             "rejected; give finite values (out-of-range ones are clipped to the action space)"
         )
-    clipped = np.minimum(np.maximum(a, ACTION_LOW), ACTION_HIGH)
-    was_clipped = bool((clipped != a).any())
-    r, p, y, t = clipped.tolist()
-    return (r, p, y, t), was_clipped
+    clipped = [lo if v < lo else hi if v > hi else v
+               for v, (lo, hi) in zip(values, _BOUNDS, strict=True)]  # fmt: skip
+    r, p, y, t = clipped
+    return (r, p, y, t), clipped != values
 
 
 def _names() -> str:
