@@ -19,6 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
          ("ratio lockstep / raw", "ticks")),
         (["benchmarks/bench_wakeup.py", "--round-trips", "50", "--repeat", "1"],
          ("any CPU", "one CPU")),
+        (["benchmarks/bench_env.py", "--sim-seconds", "2", "--repeat", "1"],
+         ("ratio_env_to_raw", "raw_f450_sim_s_per_wall_s")),
     ],
 )  # fmt: skip
 def test_benchmark_runs_and_prints_its_figures(args, expected):
