@@ -1,6 +1,7 @@
 """``sitl``: the simulated vehicle (``sitl vehicle``), the scenario runner (``sitl run``, ``sitl
-sweep``) and the in-process tuning commands of ``fly smp`` (``sitl refine``, ``sitl screen``,
-``sitl demo-fit``: :mod:`tuning`, which needs the simulator and so belongs to ``sitl``).
+sweep``), the in-process tuning commands of ``fly smp`` (``sitl refine``, ``sitl screen``,
+``sitl demo-fit``: :mod:`tuning`, which needs the simulator and so belongs to ``sitl``) and a
+centred-sticks ground station for autopilot-flown scenarios (``sitl gcs``: :mod:`harness.gcs`).
 
 Exit status: 0 success, 1 a run or criterion failed, 2 usage or configuration error (also an
 ``--out`` that holds files, without ``--force``), 3 ``sitl run`` ended before its scenario's end
@@ -13,6 +14,7 @@ import argparse
 import sys
 
 from harness import __version__
+from harness.gcs import add_gcs_parser
 from harness.runner.cli import add_run_parser
 from harness.study import add_sweep_parser
 from harness.vehicle_cli import add_vehicle_parser, vehicle_command  # noqa: F401 - re-export
@@ -32,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_run_parser(sub)
     add_sweep_parser(sub)
     add_tuning_parsers(sub)
+    add_gcs_parser(sub)
     return parser
 
 

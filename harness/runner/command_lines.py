@@ -59,10 +59,13 @@ def udp_port_bound(port: int, host: str = "127.0.0.1") -> bool:
 def controller_argv(
     scenario: Scenario, port: int, paths: RunPaths, python: str = sys.executable
 ) -> list[str]:
-    """The controller command line: ``fly ...`` becomes ``python -m controllers.cli ...``."""
+    """The controller command line: ``fly ...`` becomes ``python -m controllers.cli ...``,
+    ``sitl ...`` (``sitl gcs``) ``python -m harness.cli ...``."""
     cmd = list(scenario.controller.command)
     if cmd[0] == "fly":
         cmd = [python, "-m", "controllers.cli", *cmd[1:]]
+    elif cmd[0] == "sitl":
+        cmd = [python, "-m", "harness.cli", *cmd[1:]]
     cmd += [
         "--connect", f"udpin://127.0.0.1:{port}",
         "--log", str(paths.controller_csv),
