@@ -15,6 +15,16 @@
 
 Prints one JSON document: both floors, the sweep's wall time, wall per run, passes, the ratio
 sweep / floor, and, for context, our own aircraft's raw speed (smp_quad, which the runs fly).
+
+The VM's speed drifts by 2x within minutes when other work runs, so the two ways of running a
+seed are also compared side by side:
+
+    python benchmarks/bench_sweep_floor.py --compare-execution [--seeds 1,2]
+
+runs each seed in-process on CPU 0 and as two processes on CPU 1 (both of its processes there,
+as a pinned sweep worker runs them) at the same time, then with the CPUs swapped, and prints
+each run, the mean wall per run of each way, the ratio in-process / two-process and whether
+the two ways wrote the same truth.csv and controller.csv bytes.
 """
 
 from __future__ import annotations
@@ -77,7 +87,65 @@ def physics_floor(model: str, sim_s_total: float, workers: int) -> float:
         return time.perf_counter() - t0
 
 
+def one_run(how: str, cpu: int, scenario: str, seed: int, out: str) -> dict:
+    """One seed through ``run_seed`` pinned to ``cpu``: in-process or as two processes."""
+    os.sched_setaffinity(0, {cpu})
+    from harness.runner.command_lines import VehicleOptions
+    from harness.study.runner import run_seed
+
+    t0 = time.perf_counter()
+    res = run_seed(
+        scenario, seed, out, vehicle_options=VehicleOptions(0.0, tlog=False),
+        fork=how == "two-process", in_process=how == "in-process",
+    )  # fmt: skip
+    return {"how": how, "cpu": cpu, "seed": seed, "wall_s": time.perf_counter() - t0,
+            "passed": res["passed"], "out": f"{out}/seed-{seed:04d}"}  # fmt: skip
+
+
+def _one_run_proc(how: str, cpu: int, scenario: str, seed: int, tmp: str):
+    import subprocess
+
+    argv = [sys.executable, __file__, "--one-run", how, str(cpu), scenario, str(seed),
+            f"{tmp}/{how}{cpu}"]  # fmt: skip
+    return subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
+
+
+def compare_execution(scenario: str, seeds: list[int]) -> dict:
+    """Each seed both ways at once on CPUs 0 and 1, then swapped (see the module docstring)."""
+    import tempfile
+
+    if len(os.sched_getaffinity(0)) < 2:
+        raise SystemExit("bench_sweep_floor: a side-by-side comparison needs two CPUs")
+    runs = []
+    with tempfile.TemporaryDirectory(prefix="bench_sweep_floor_") as tmp:
+        for seed in seeds:
+            for order in (("in-process", "two-process"), ("two-process", "in-process")):
+                procs = [
+                    _one_run_proc(how, cpu, scenario, seed, tmp) for cpu, how in enumerate(order)
+                ]
+                pair = [json.loads(pr.communicate()[0].strip().splitlines()[-1]) for pr in procs]
+                a_dir, b_dir = Path(pair[0]["out"]), Path(pair[1]["out"])
+                same = all(
+                    (a_dir / f).read_bytes() == (b_dir / f).read_bytes()
+                    for f in ("truth.csv", "controller.csv")
+                )
+                for r in pair:
+                    r["same_bytes"] = same
+                runs += pair
+    mean = {h: sum(r["wall_s"] for r in runs if r["how"] == h) / (2 * len(seeds))
+            for h in ("in-process", "two-process")}  # fmt: skip
+    return {
+        "scenario": scenario, "seeds": seeds, "runs": runs, "mean_wall_per_run_s": mean,
+        "ratio_in_to_two_process": mean["in-process"] / mean["two-process"],
+        "same_bytes": all(r["same_bytes"] for r in runs),
+    }  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
+    if argv is None and sys.argv[1:2] == ["--one-run"]:
+        how, cpu, scenario, seed, out = sys.argv[2:7]
+        print(json.dumps(one_run(how, int(cpu), scenario, int(seed), out)))
+        return 0
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", type=Path, default=Path("scenarios/hover_bootstrap.toml"))
     p.add_argument("--runs", type=int, default=10)
@@ -85,7 +153,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed0", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("/tmp/bench_sweep_floor"))
     p.add_argument("--two-process", action="store_true", help="sweep as two processes a run")
+    p.add_argument(
+        "--compare-execution", action="store_true", help="in-process vs two-process side by side"
+    )
+    p.add_argument("--seeds", default="1,2", help="with --compare-execution")
     a = p.parse_args(argv)
+    if a.compare_execution:
+        seeds = [int(x) for x in a.seeds.split(",")]
+        print(json.dumps(compare_execution(str(a.scenario), seeds), indent=1))
+        return 0
 
     from harness.scenario import load_scenario
     from harness.study.cli import run_sweep

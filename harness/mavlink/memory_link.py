@@ -32,7 +32,7 @@ class MemoryLink(Link):
 
     def recv(self) -> list[bytes]:
         wire = self.wire
-        if wire.controller_due():
+        if wire.to_controller or (wire.wake_at_s is not None and wire.controller_due()):
             wire.resume_controller()
         q = self._to_vehicle
         if not q:

@@ -406,7 +406,9 @@ class InProcessRun:
         g = self._ctl
         if g is None or g.dead:
             return
-        g.parent = getcurrent()
+        here = getcurrent()
+        if g.parent is not here:
+            g.parent = here
         g.switch()
 
     def _block_controller(self) -> None:
