@@ -133,6 +133,27 @@ def test_make_vec_async_two_envs(tmp_path):
         envs.close()
 
 
+def test_two_envs_in_one_process_keep_their_logs(tmp_path, capfd):
+    """A SyncVectorEnv steps two envs in this process; their episodes end at different times
+    (2 s and 3 s): each end's lines go to its own log, none to the terminal, and the streams
+    are put back once both are closed."""
+    saved = sys.stdout, sys.stderr
+    paths = [_scenario(tmp_path, d, f"s{d}.toml") for d in (2.0, 3.0)]
+    envs = gym.vector.SyncVectorEnv(
+        [lambda p=p: gym.make(harness.envs.HOVER_ID, scenario=p) for p in paths]
+    )
+    obs, _ = envs.reset(seed=[1, 2])
+    for _ in range(150):  # across two resets of the first env and one of the second
+        obs, *_ = envs.step(np.stack([_pd(o) for o in obs]))
+    for env in envs.envs:  # the logs of each env's current episode
+        assert "progress t_s=0.000" in (env.unwrapped.out_dir / "vehicle.log").read_text()
+        assert "policy in control" in (env.unwrapped.out_dir / "controller.log").read_text()
+    envs.close()
+    assert (sys.stdout, sys.stderr) == saved
+    out, err = capfd.readouterr()
+    assert "sitl vehicle" not in out + err and "fly:" not in out + err, (out + err)[-500:]
+
+
 def test_bad_scenario_gives_sitl_runs_message(tmp_path, capsys):
     bad = _scenario(tmp_path, 4.0, "bad.toml")
     bad.write_text(bad.read_text().replace("physics_hz = 360", 'physics_hz = "fast"'))

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import sys
+import threading
 from collections.abc import Iterator
 from typing import IO, Any
 
@@ -46,15 +47,32 @@ def route_to(stream: IO[str] | None) -> None:
     _TARGET.set(stream)
 
 
+_LOCK = threading.Lock()
+_users = 0  # runs inside routed_streams() now
+_saved: tuple[Any, Any] | None = None  # the streams before the first of them
+
+
 @contextlib.contextmanager
 def routed_streams() -> Iterator[None]:
-    """While the block runs, ``sys.stdout`` and ``sys.stderr`` follow :func:`route_to`."""
-    saved = sys.stdout, sys.stderr
-    if not isinstance(sys.stdout, ContextRoutedStream):
-        sys.stdout = ContextRoutedStream(sys.stdout)
-    if not isinstance(sys.stderr, ContextRoutedStream):
-        sys.stderr = ContextRoutedStream(sys.stderr)
+    """While the block runs, ``sys.stdout`` and ``sys.stderr`` follow :func:`route_to`.
+
+    Runs may overlap in one process and end in any order (two Gymnasium envs in a
+    ``SyncVectorEnv``, say): the first one in installs the routing streams, the last one out puts
+    back what was there before, so no run's output leaks out while another is still open."""
+    global _users, _saved
+    with _LOCK:
+        if _users == 0:
+            _saved = sys.stdout, sys.stderr
+            if not isinstance(sys.stdout, ContextRoutedStream):
+                sys.stdout = ContextRoutedStream(sys.stdout)
+            if not isinstance(sys.stderr, ContextRoutedStream):
+                sys.stderr = ContextRoutedStream(sys.stderr)
+        _users += 1
     try:
         yield
     finally:
-        sys.stdout, sys.stderr = saved
+        with _LOCK:
+            _users -= 1
+            if _users == 0 and _saved is not None:
+                sys.stdout, sys.stderr = _saved
+                _saved = None
