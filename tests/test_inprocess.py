@@ -206,3 +206,21 @@ def test_time_held_paused_is_not_link_loss(tmp_path):
         run.close()
     log = (tmp_path / "paused" / "controller.log").read_text()
     assert "LINK LOST" not in log and "vehicle powered off" in log
+
+
+def test_an_action_run_ends_cleanly_and_can_be_closed_mid_flight(tmp_path):
+    """The controller's step on the vehicle's last burst holds the last action (nobody is left
+    to give one); close() in the middle of a flight ends it as a stop does."""
+    _, out = _fly_pd(tmp_path, "end")
+    log = (out / "controller.log").read_text()
+    assert "fly: done (ok): vehicle powered off" in log and "controller error" not in log
+    run = InProcessRun(loads_scenario(HOVER_12S), RunPaths(tmp_path / "mid"), seed=3,
+                       policy=ActionPolicy())  # fmt: skip
+    run.reset()
+    for _ in range(50):
+        run.step(AttitudeThrust(0.0, 0.0, 0.0, 0.7))
+    t_stop = run.sim_time_s
+    run.close()
+    truth = read_csv_columns(tmp_path / "mid" / "truth.csv")
+    assert t_stop < 3.0 and float(truth["time_s"][-1]) == pytest.approx(t_stop, abs=0.1)
+    assert "vehicle powered off" in (tmp_path / "mid" / "controller.log").read_text()

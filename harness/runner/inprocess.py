@@ -178,6 +178,7 @@ class InProcessRun:
         self._main = getcurrent()
         self._awaiting_action = False
         self._estimate = None
+        self._last_action = AttitudeThrust(0.0, 0.0, 0.0, 0.0)
         self._paused_s = 0.0
         self._pause_t0 = time.monotonic()
         self._logs: list[IO[str]] = []
@@ -314,10 +315,9 @@ class InProcessRun:
         if self._veh is not None and not self._veh.dead:
             if self.vehicle is not None:
                 self.vehicle.stop()
-            self._awaiting_action = False
             while not self._veh.dead:
                 self._pause = (
-                    self._ctl.switch(AttitudeThrust(0.0, 0.0, 0.0, 0.0))
+                    self._ctl.switch(self._last_action)
                     if self._awaiting_action
                     else self._veh.switch()
                 )
@@ -415,10 +415,17 @@ class InProcessRun:
         self._ctl.parent.switch()
 
     def _pause_for_action(self, estimate) -> AttitudeThrust:
+        """Pause for the caller's action; once the vehicle has ended (the controller still
+        steps on its last burst) nobody will give one: the last action is held."""
         self._estimate = estimate
+        if self.done:
+            return self._last_action
         self._awaiting_action = True
         try:
             action = self._main.switch(_ACTION)
         finally:
             self._awaiting_action = False
+        if not isinstance(action, AttitudeThrust):  # resumed to end the run (close)
+            action = self._last_action
+        self._last_action = action
         return action
