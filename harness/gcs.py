@@ -5,7 +5,8 @@ position setpoints (``[[events]]`` of the mission types, executed by the vehicle
 It does what QGroundControl with a joystick does when nobody touches the sticks: it answers
 every LOCAL_POSITION_NED (the lockstep clock) with one neutral MANUAL_CONTROL, which keeps a
 lockstep run going and deterministic and has no effect in the autonomous modes, asks an
-ArduPilot for the streams it needs (ArduCopter sends nothing unasked), and logs what a GCS sees
+ArduPilot for the streams it needs (ArduCopter sends nothing unasked) and a PX4 to stop the
+every-tick HIGHRES_IMU and ATTITUDE it does not read, and logs what a GCS sees
 per tick (``--log``: vehicle time, position, velocity, mode, armed, landed state, the
 autopilot's STATUSTEXTs as events). It ends at the vehicle's POWEROFF HEARTBEAT, after
 ``--duration`` seconds of vehicle time, or on Ctrl-C (exit 0); no HEARTBEAT for
@@ -37,6 +38,8 @@ _POWEROFF = 7
 _ARDUPILOT = 3
 #: ArduCopter streams nothing until asked: the lockstep clock every tick, the rest at PX4's rates
 _ARDUPILOT_STREAMS_US = {32: 1, 33: 100_000, 245: 200_000, 242: 1_000_000, 30: 100_000}
+#: PX4's every-tick sensor and attitude streams, which this GCS does not read (half its work)
+_PX4_OFF = {105: -1, 30: -1}
 LOG_FIELDS = ("time_s", "north_m", "east_m", "down_m", "vn_mps", "ve_mps", "vd_mps", "mode",
               "armed", "landed_state", "event")  # fmt: skip
 
@@ -100,8 +103,9 @@ class GroundStation:
                     self.autopilot = m.autopilot
                     self.mode = mode_name(m.autopilot, m.custom_mode)
                     self.armed = int(bool(m.base_mode & 128))
-                    if not asked and m.autopilot == _ARDUPILOT:
-                        for mid, us in _ARDUPILOT_STREAMS_US.items():
+                    if not asked:
+                        streams = _ARDUPILOT_STREAMS_US if m.autopilot == _ARDUPILOT else _PX4_OFF
+                        for mid, us in streams.items():
                             self.conn.mav.command_long_send(1, 1, 511, 0, mid, us, 0, 0, 0, 0, 0)
                     asked = True
                     if m.system_status == _POWEROFF:

@@ -39,11 +39,15 @@ def test_every_vehicle_type_loads_with_defaults_or_required_params():
         "sensor_clamp": "max = 3", "sensor_scale": "gain = 2", "push": "force_n = 2",
         "impulse": "impulse_ns = 1", "wind": "speed_mps = 3", "gust": "magnitude_mps = 3",
         "payload": "mass_kg = 0.2", "setpoint_offset": "alt_m = 0.5",
+        # the scripted flight (issue 19)
+        "mode": 'name = "HOLD"', "goto": "north_m = 1, east_m = 2, alt_m = 3",
+        "orbit": "radius_m = 5", "change_speed": "speed_mps = 2",
+        "position_setpoint": "north_m = 1, east_m = 2, alt_m = 3",
     }  # fmt: skip
     for i, (name, etype) in enumerate(sorted(EVENT_TYPES.items())):
         span = "" if etype.span == "instant" else "duration_s = 2\n"
         params = f"params = {{ {required[name]} }}\n" if name in required else ""
-        sc = load(f'[[events]]\nt_s = {i}\n{span}type = "{name}"\n{params}')
+        sc = load(f'[[events]]\nt_s = {i % 20}\n{span}type = "{name}"\n{params}')
         assert sc.events[0].type == name
         json.dumps([e.to_json() for e in sc.events], allow_nan=False)  # summary.json-safe
 

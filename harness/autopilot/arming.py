@@ -168,7 +168,8 @@ class ArmingAndFailsafes:
         task = self.task
         if self.mode == FlightMode.TAKEOFF and task is not None and task.finished:
             self._text(SEV_INFO, "Takeoff complete")
-            self._set_mode(*conv.after_takeoff(self))
+            mode, number = conv.after_takeoff(self)
+            self._set_mode(mode, number=number)
             if self.mode in (FlightMode.HOLD, FlightMode.GUIDED):  # hold the take-off altitude
                 self.task = hold_task(self, (math.nan, math.nan, task.target_z))
         # auto-disarm

@@ -76,6 +76,7 @@ from harness.events.injections import (
     make_injection,
 )
 from harness.events.link import FaultyLink
+from harness.events.mission import make_mission_injection
 from harness.scenario.schema import Event
 from harness.sensors.readings import SensorReadings
 
@@ -177,7 +178,9 @@ class EventEngine(FailureInjection):
         ]  # fmt: skip
         server.links = list(self.links)
         for e in self.events:
-            inj = make_injection(self, e, self._rng(e.index))
+            rng = self._rng(e.index)
+            inj = make_mission_injection(self, e.type, e.params, rng)
+            inj = inj or make_injection(self, e, rng)
             self._timeline.append((e.t_s, 0, "start", e, inj))
             if e.end_s > e.t_s:
                 self._timeline.append((e.end_s, 1, "end", e, inj))
@@ -208,6 +211,9 @@ class EventEngine(FailureInjection):
                 if inj in self.active:
                     self.active.remove(inj)
                 self._marks.append(f"{event.label}:end")
+        for inj in self.active:
+            if inj.uses_tick:  # streamed setpoints of the scripted flight
+                inj.tick(now_s)
 
     def filter_readings(self, now_s: float, readings: SensorReadings) -> SensorReadings:
         if not self.active:

@@ -57,6 +57,7 @@ class Injection:
     uses_readings = False
     uses_estimate = False
     uses_command = False
+    uses_tick = False  # :meth:`tick` runs at the start of every tick while active
     one_tick = False  # an instantaneous event that must be undone at the next tick
 
     def __init__(self, engine: EventEngine, params: dict[str, Any], rng: np.random.Generator):
@@ -68,6 +69,9 @@ class Injection:
         pass
 
     def end(self, now_s: float) -> None:
+        pass
+
+    def tick(self, now_s: float) -> None:
         pass
 
     def readings(self, now_s: float, r: SensorReadings) -> SensorReadings:

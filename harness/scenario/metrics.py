@@ -270,6 +270,48 @@ def _failsafe_triggered(data: RunData, window: tuple[float, float]) -> bool:
     return bool(np.any(is_fs & was_offboard & m))
 
 
+def _distance_to(data: RunData, north_m: float, east_m: float, alt_m: float) -> np.ndarray:
+    """3-D distance of every sample to a point (north/east as truth's, alt as the scenario's
+    alt_reference), or the horizontal one when ``alt_m`` is NaN."""
+    d_n = data.numeric("north_m") - north_m
+    d_e = data.numeric("east_m") - east_m
+    if math.isnan(alt_m):
+        return np.hypot(d_n, d_e)
+    return np.sqrt(d_n * d_n + d_e * d_e + (data.alt_m() - alt_m) ** 2)
+
+
+def _position_error(
+    data: RunData, window: tuple[float, float], north_m: float, east_m: float, alt_m: float,
+    stat: str,
+) -> float:  # fmt: skip
+    _, m = _windowed(data, window)
+    d = _distance_to(data, north_m, east_m, alt_m)[m]
+    if d.size == 0:
+        return math.nan
+    if stat == "final":
+        return float(d[-1])
+    return rmse(d) if stat == "rmse" else float(np.max(d))
+
+
+def _arrived(
+    data: RunData, window: tuple[float, float], north_m: float, east_m: float, alt_m: float,
+    within_m: float,
+) -> bool:  # fmt: skip
+    _, m = _windowed(data, window)
+    if not np.any(m):
+        raise MissingData("no samples in the window")
+    return bool(np.any(_distance_to(data, north_m, east_m, alt_m)[m] <= within_m))
+
+
+MODE_CHOICES = ("OFFBOARD", "HOLD", "LAND", "TAKEOFF", "RTL", "ORBIT", "GUIDED", "POSCTL",
+                "ALTCTL", "MANUAL", "STABILIZED", "ACRO")  # fmt: skip
+
+
+def _mode_seen(data: RunData, window: tuple[float, float], name: str) -> bool:
+    _, m = _windowed(data, window)
+    return bool(np.any(mode_names(data.column("mode"))[m] == name))
+
+
 LATENCY_COLUMNS = ("step_latency_ms", "latency_ms", "step_time_ms", "compute_ms")
 LATENCY_US_COLUMNS = ("step_latency_us", "step_time_us", "compute_us")
 
@@ -315,6 +357,12 @@ def _overshoot(data: RunData, window: tuple[float, float], axis: str) -> float:
 
 
 _AXIS = MetricParam("choice", "alt", choices=AXES)
+#: a point: north/east as truth.csv's, alt as the scenario's alt_reference (nan: ignore height)
+_POINT = {
+    "north_m": MetricParam("float", 0.0),
+    "east_m": MetricParam("float", 0.0),
+    "alt_m": MetricParam("float", math.nan),
+}
 _AXIS_SIGNED = MetricParam("choice", "alt", choices=("alt", "north", "east"))
 
 METRICS: dict[str, MetricSpec] = {
@@ -391,6 +439,31 @@ METRICS: dict[str, MetricSpec] = {
             "largest excursion past the setpoint after the window start",
             _overshoot,
             {"axis": _AXIS_SIGNED},
+        ),
+        MetricSpec(
+            "position_error_m",
+            "float",
+            "m",
+            "distance to the point north_m/east_m/alt_m (alt_m nan: horizontal only); stat max, "
+            "rmse or final (the window's last sample)",
+            _position_error,
+            {**_POINT, "stat": MetricParam("choice", "max", choices=("max", "rmse", "final"))},
+        ),
+        MetricSpec(
+            "arrived",
+            "bool",
+            "",
+            "came within within_m of the point north_m/east_m/alt_m (alt_m nan: horizontally)",
+            _arrived,
+            {**_POINT, "within_m": MetricParam("float", 0.5, min=0.0)},
+        ),
+        MetricSpec(
+            "mode_seen",
+            "bool",
+            "",
+            "the autopilot was in mode name (truth's mode column) at some sample",
+            _mode_seen,
+            {"name": MetricParam("choice", "RTL", choices=MODE_CHOICES)},
         ),
         MetricSpec(
             "controller_step_latency_ms",

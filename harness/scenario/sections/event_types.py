@@ -222,6 +222,92 @@ def _vehicle_event_types() -> list[EventType]:
     return types
 
 
+_DIST = 10_000.0
+
+
+def mission_event_types() -> list[EventType]:
+    """The scripted flight (issue 19), executed by the vehicle (:mod:`harness.events.mission`)
+    as a ground station on its bus would send it: mode changes, navigation commands, streamed
+    position / velocity setpoints. Positions are local around home: ``north_m``, ``east_m``,
+    ``alt_m`` above home [m]."""
+    here = {
+        "north_m": _f(required=True, min=-_DIST, max=_DIST),
+        "east_m": _f(required=True, min=-_DIST, max=_DIST),
+        "alt_m": _f(required=True, min=-100.0, max=1000.0),
+    }
+    return [
+        EventType("arm", "MAV_CMD_COMPONENT_ARM_DISARM arm", "vehicle", "instant"),
+        EventType("disarm", "MAV_CMD_COMPONENT_ARM_DISARM disarm", "vehicle", "instant"),
+        EventType(
+            "mode",
+            "MAV_CMD_DO_SET_MODE to the mode called name in the vehicle's dialect (PX4: HOLD, "
+            "OFFBOARD, POSCTL, ALTCTL, LAND, RTL, TAKEOFF ...; ArduPilot: GUIDED, LOITER, BRAKE, "
+            "RTL, LAND, ...)",
+            "vehicle",
+            "instant",
+            {"name": EventParam("str", required=True)},
+        ),
+        EventType(
+            "takeoff",
+            "MAV_CMD_NAV_TAKEOFF to alt_m above home (default: MIS_TAKEOFF_ALT on PX4)",
+            "vehicle",
+            "instant",
+            {"alt_m": _f(min=0.5, max=1000.0)},
+        ),
+        EventType("land", "MAV_CMD_NAV_LAND", "vehicle", "instant"),
+        EventType("rtl", "MAV_CMD_NAV_RETURN_TO_LAUNCH", "vehicle", "instant"),
+        EventType(
+            "goto",
+            "MAV_CMD_DO_REPOSITION (COMMAND_INT, as MAVSDK's goto_location / MAVProxy send it) "
+            "to north_m/east_m/alt_m, at speed_mps (default: the cruise speed), facing yaw_deg",
+            "vehicle",
+            "instant",
+            {**here, "speed_mps": _f(min=0.1, max=20.0), "yaw_deg": _f(min=-360.0, max=360.0)},
+        ),
+        EventType(
+            "orbit",
+            "MAV_CMD_DO_ORBIT: radius_m (> 0 clockwise) at speed_mps around north_m/east_m "
+            "(default: here) at alt_m (default: the current height)",
+            "vehicle",
+            "instant",
+            {
+                "radius_m": _f(required=True, min=-1000.0, max=1000.0),
+                "speed_mps": _f(1.0, min=0.1, max=20.0),
+                "north_m": _f(min=-_DIST, max=_DIST),
+                "east_m": _f(min=-_DIST, max=_DIST),
+                "alt_m": _f(min=0.0, max=1000.0),
+            },
+        ),
+        EventType(
+            "change_speed",
+            "MAV_CMD_DO_CHANGE_SPEED: the auto modes' ground speed",
+            "vehicle",
+            "instant",
+            {"speed_mps": _f(required=True, min=0.1, max=20.0)},
+        ),
+        EventType(
+            "position_setpoint",
+            "SET_POSITION_TARGET_LOCAL_NED every tick: position north_m/east_m/alt_m and "
+            "yaw_deg (what OFFBOARD / GUIDED fly)",
+            "vehicle",
+            "interval",
+            {**here, "yaw_deg": _f(0.0, min=-360.0, max=360.0)},
+        ),
+        EventType(
+            "velocity_setpoint",
+            "SET_POSITION_TARGET_LOCAL_NED every tick: velocity vn/ve/vd_mps (NED) and a yaw rate",
+            "vehicle",
+            "interval",
+            {
+                "vn_mps": _f(0.0, min=-20.0, max=20.0),
+                "ve_mps": _f(0.0, min=-20.0, max=20.0),
+                "vd_mps": _f(0.0, min=-8.0, max=8.0),
+                "yaw_rate_dps": _f(0.0, min=-360.0, max=360.0),
+            },
+        ),
+    ]
+
+
 EVENT_TYPES: dict[str, EventType] = {
     t.name: t
     for t in [
@@ -248,5 +334,6 @@ EVENT_TYPES: dict[str, EventType] = {
             "interval",
         ),
         *_vehicle_event_types(),
+        *mission_event_types(),
     ]
 }

@@ -21,6 +21,8 @@ def exclusive_key(event: Event) -> tuple | None:
         return ("sensor_stuck", p["channel"])
     if t in ("link_outage", "link_fault"):
         return ("link", t)
+    if t in ("position_setpoint", "velocity_setpoint"):
+        return ("setpoint_stream",)  # one target stream at a time
     return None
 
 
