@@ -12,6 +12,7 @@ error (also a port in use).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import TextIO
@@ -147,6 +148,14 @@ def add_vehicle_parser(subparsers) -> None:
         "(perturbations, sensor/actuator/link faults; see docs/scenarios.md)",
     )
     p.add_argument(
+        "--home",
+        type=_home,
+        default=_home_from_env(),
+        metavar="LAT,LON,ALT",
+        help="start point (home): latitude, longitude [deg], ground altitude AMSL [m] (default "
+        "PX4_HOME_LAT/PX4_HOME_LON/PX4_HOME_ALT, as PX4 SITL reads them, else 52.5134,13.3266,50)",
+    )
+    p.add_argument(
         "--progress",
         action="store_true",
         help="print 'progress t_s=... rtf=...' to stdout once per sim second",
@@ -165,6 +174,31 @@ def add_vehicle_parser(subparsers) -> None:
         "harness/sensors/camera.py load_camera_file)",
     )
     p.set_defaults(func=vehicle_command)
+
+
+def _home(text: str) -> tuple[float, float, float]:
+    """``LAT,LON,ALT``: a start point on the earth (the FDM starts there, on the ground)."""
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        msg = f"expected LAT,LON,ALT (3 numbers), got {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
+    if not (abs(lat) <= 89.0 and abs(lon) <= 180.0 and -400.0 <= alt <= 9000.0):
+        raise argparse.ArgumentTypeError(
+            f"LAT in [-89, 89], LON in [-180, 180], ALT in [-400, 9000] m, got {text!r}"
+        )
+    return lat, lon, alt
+
+
+def _home_from_env() -> tuple[float, float, float] | None:
+    """PX4 SITL's PX4_HOME_LAT/LON/ALT (all three, or none: the default start point)."""
+    values = [os.environ.get(f"PX4_HOME_{k}") for k in ("LAT", "LON", "ALT")]
+    if not all(values):
+        return None
+    try:
+        return _home(",".join(values))
+    except argparse.ArgumentTypeError:
+        return None  # a bad environment falls back to the default start point
 
 
 def vehicle_command(args: argparse.Namespace) -> int:
@@ -219,7 +253,7 @@ def build_config(args: argparse.Namespace, links: tuple | None = None):
     try:
         key = read_signing_key(args.signing_key) if args.signing_key else None
         config = VehicleConfig(
-            fdm=FdmConfig(aircraft=args.aircraft, physics_hz=args.physics_hz),
+            fdm=FdmConfig(aircraft=args.aircraft, physics_hz=args.physics_hz, **_origin(args)),
             clock=ClockConfig(
                 mode=ClockMode(args.clock),
                 speed=args.speed,
@@ -248,6 +282,14 @@ def build_config(args: argparse.Namespace, links: tuple | None = None):
         except (ValueError, OSError, TypeError) as exc:
             raise VehicleSetupError(f"camera: {exc}") from None
     return config
+
+
+def _origin(args: argparse.Namespace) -> dict[str, float]:
+    home = getattr(args, "home", None)
+    if home is None:
+        return {}
+    lat, lon, alt = home
+    return {"origin_lat_deg": lat, "origin_lon_deg": lon, "origin_alt_msl_m": alt}
 
 
 def _camera_plugin(args: argparse.Namespace):
