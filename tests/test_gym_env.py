@@ -89,8 +89,8 @@ def _rollout(env, seed: int, n: int) -> list[tuple[bytes, float, bool, bool, flo
 
 def test_seeded_reset_and_same_actions_repeat_bit_for_bit(tmp_path):
     sc = _scenario(tmp_path, 6.0)
-    a = HoverEnv(sc, out_dir=tmp_path / "a")
-    b = HoverEnv(sc, out_dir=tmp_path / "b")
+    a = HoverEnv(sc, out_dir=tmp_path / "a", record=True)
+    b = HoverEnv(sc, out_dir=tmp_path / "b", record=True)
     try:
         first = _rollout(a, seed=7, n=150)
         again = _rollout(b, seed=7, n=150)
@@ -145,9 +145,11 @@ def test_two_envs_in_one_process_keep_their_logs(tmp_path, capfd):
     obs, _ = envs.reset(seed=[1, 2])
     for _ in range(150):  # across two resets of the first env and one of the second
         obs, *_ = envs.step(np.stack([_pd(o) for o in obs]))
-    for env in envs.envs:  # the logs of each env's current episode
-        assert "progress t_s=0.000" in (env.unwrapped.out_dir / "vehicle.log").read_text()
-        assert "policy in control" in (env.unwrapped.out_dir / "controller.log").read_text()
+    for env in envs.envs:  # the logs of each env's current episode; by default no CSVs
+        out_dir = env.unwrapped.out_dir
+        assert "progress t_s=0.000" in (out_dir / "vehicle.log").read_text()
+        assert "policy in control" in (out_dir / "controller.log").read_text()
+        assert not (out_dir / "truth.csv").exists() and not (out_dir / "controller.csv").exists()
     envs.close()
     assert (sys.stdout, sys.stderr) == saved
     out, err = capfd.readouterr()
@@ -172,7 +174,7 @@ def test_bad_scenario_gives_sitl_runs_message(tmp_path, capsys):
 
 def test_out_of_range_actions_are_clipped_and_nan_rejected(tmp_path):
     sc = _scenario(tmp_path, 4.0)
-    wild, tame = HoverEnv(sc), HoverEnv(sc)
+    wild, tame = HoverEnv(sc, record=True), HoverEnv(sc)
     try:
         wild.reset(seed=3)
         tame.reset(seed=3)

@@ -85,8 +85,9 @@ class HoverEnv(gym.Env):
     ``scenario``: a scenario file (default :data:`DEFAULT_SCENARIO`); a bad one raises
     :class:`~harness.scenario.ScenarioError` with ``sitl run``'s file:line:key message.
     ``dialect``: "px4" or "ardupilot" (default: the scenario's ``vehicle.flavor``).
-    ``out_dir``: where each episode's run files go (truth.csv, controller.csv, the logs;
-    overwritten by the next episode); default a temporary directory removed by :meth:`close`.
+    ``out_dir``: where each episode's run files go (vehicle.log, controller.log; overwritten
+    by the next episode); default a temporary directory removed by :meth:`close`.
+    ``record``: also write truth.csv and controller.csv (off by default: ~10 % faster).
     ``hover_scale_m``, ``termination_penalty``: the reward's (:mod:`harness.envs.task`).
     """
 
@@ -98,6 +99,7 @@ class HoverEnv(gym.Env):
         dialect: str | None = None,
         *,
         out_dir: str | Path | None = None,
+        record: bool = False,
         hover_scale_m: float = 2.0,
         termination_penalty: float = 10.0,
         render_mode: str | None = None,
@@ -123,7 +125,7 @@ class HoverEnv(gym.Env):
         self._actions = _Actions()
         self._run = InProcessRun(
             sc, RunPaths(self.out_dir), seed=sc.seed, policy=self._actions,
-            pause_each_tick=True, vehicle_options=VehicleOptions(tlog=False),
+            pause_each_tick=True, vehicle_options=VehicleOptions(tlog=False), record=record,
         )  # fmt: skip
         self._started = False  # a run is going (reset and not ended)
         self._episode_over = True

@@ -57,10 +57,11 @@ def udp_port_bound(port: int, host: str = "127.0.0.1") -> bool:
 
 
 def controller_argv(
-    scenario: Scenario, port: int, paths: RunPaths, python: str = sys.executable
+    scenario: Scenario, port: int, paths: RunPaths, python: str = sys.executable, log: bool = True
 ) -> list[str]:
     """The controller command line: ``fly ...`` becomes ``python -m controllers.cli ...``,
-    ``sitl ...`` (``sitl gcs``) ``python -m harness.cli ...``."""
+    ``sitl ...`` (``sitl gcs``) ``python -m harness.cli ...`` (``log=False``: no ``--log``, no
+    controller.csv, as the Gymnasium env runs by default)."""
     cmd = list(scenario.controller.command)
     if cmd[0] == "fly":
         cmd = [python, "-m", "controllers.cli", *cmd[1:]]
@@ -68,7 +69,7 @@ def controller_argv(
         cmd = [python, "-m", "harness.cli", *cmd[1:]]
     cmd += [
         "--connect", f"udpin://127.0.0.1:{port}",
-        "--log", str(paths.controller_csv),
+        *(("--log", str(paths.controller_csv)) if log else ()),
         # the vehicle ends the run; the controller must not land before it does
         "--duration", f"{scenario.duration_s + 5.0:g}",
     ]  # fmt: skip
@@ -85,9 +86,11 @@ def vehicle_argv(
     python: str = sys.executable,
     prefix: list[str] | None = None,
     options: VehicleOptions | None = None,
+    truth_csv: bool = True,
 ) -> list[str]:
     """``sitl vehicle`` with the scenario's settings and the runner's ``options`` (``prefix``
-    replaces ``python -m harness.cli vehicle``, for tests with a stand-in vehicle)."""
+    replaces ``python -m harness.cli vehicle``, for tests with a stand-in vehicle;
+    ``truth_csv=False``: no truth.csv, as the Gymnasium env runs by default)."""
     v = scenario.vehicle
     options = options or VehicleOptions()
     cmd = [
@@ -99,7 +102,7 @@ def vehicle_argv(
         "--control-hz", f"{v.control_hz:g}",
         "--mavlink", f"udpout://127.0.0.1:{port}",
         "--duration", f"{scenario.duration_s:g}",
-        "--truth-csv", str(paths.truth_csv),
+        *(("--truth-csv", str(paths.truth_csv)) if truth_csv else ()),
         *(("--tlog", str(paths.tlog)) if options.tlog else ()),
         "--progress",
     ]  # fmt: skip

@@ -138,6 +138,8 @@ class InProcessRun:
     yes, unless the policy is an :class:`ActionPolicy`: then only at its steps; off: at the
     end). ``on_progress_line``: gets each of the
     vehicle's ``progress t_s=...`` lines (once per sim second), in the vehicle's greenlet.
+    ``record``: write truth.csv and controller.csv (off: neither, the logs only; the
+    Gymnasium env's default, ~10 % faster).
     """
 
     def __init__(
@@ -151,8 +153,10 @@ class InProcessRun:
         pause_each_tick: bool | None = None,
         on_progress_line: Callable[[str], None] | None = None,
         python: str = sys.executable,
+        record: bool = True,
     ) -> None:
         self.scenario, self.paths, self.seed = scenario, paths, seed
+        self.record = record
         self.vehicle_options = vehicle_options
         self.policy = policy
         if isinstance(policy, ActionPolicy):
@@ -232,10 +236,11 @@ class InProcessRun:
                 json.dumps({"setpoints": sc.setpoints.to_json()}, indent=2) + "\n"
             )
         port = IN_PROCESS_PORT
-        self.controller_argv = controller_argv(sc, port, paths, self.python)
+        self.controller_argv = controller_argv(sc, port, paths, self.python, log=self.record)
         self.vehicle_argv = vehicle_argv(
-            sc, port, paths, self.seed, self.python, None, self.vehicle_options
-        )
+            sc, port, paths, self.seed, self.python, None, self.vehicle_options,
+            truth_csv=self.record,
+        )  # fmt: skip
         add_camera_stream(sc, self.controller_argv, self.vehicle_argv, avoid_port=port)
         parser = argparse.ArgumentParser(prog="sitl")
         add_vehicle_parser(parser.add_subparsers(dest="command"))
