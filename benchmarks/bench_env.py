@@ -29,7 +29,33 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_sweep_floor import PHYSICS_HZ, _jsbsim_steps
+PHYSICS_HZ = 360.0
+
+
+def _raw_f450_wall_s(steps: int) -> float:
+    """Wall seconds of ``steps`` bare ``run()`` calls of JSBSim's shipped F450 at 360 Hz,
+    trimmed at its hover command (as benchmarks/bench_sweep_floor.py measures the floor)."""
+    import jsbsim
+
+    saved = os.dup(1)  # its banner and files' version warnings go to stdout from C++
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    try:
+        fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir())
+        fdm.set_debug_level(0)
+        fdm.load_model("F450")
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+    fdm.set_dt(1.0 / PHYSICS_HZ)
+    fdm["fcs/throttle-cmd-norm"] = 0.415  # its hover command
+    fdm.run_ic()
+    run = fdm.run
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        run()
+    return time.perf_counter() - t0
 
 
 def _pd(obs) -> list[float]:
@@ -100,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     raw_steps = round(a.sim_seconds * PHYSICS_HZ)
     repeats = []
     for k in range(a.repeat):
-        raw = a.sim_seconds / _jsbsim_steps("F450", raw_steps, None)
+        raw = a.sim_seconds / _raw_f450_wall_s(raw_steps)
         e = _env_rate(env, a.sim_seconds, seed=100 * k)
         core = _core_rate(scenario, a.sim_seconds)
         env_rate = e["sim_s"] / e["step_wall_s"]
