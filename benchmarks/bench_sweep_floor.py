@@ -34,14 +34,13 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 PHYSICS_HZ = 360.0
 
 
-def _jsbsim_steps(model: str, steps: int, cpu: int | None) -> float:
-    """Wall seconds of ``steps`` bare run() calls of a model (in a pool worker)."""
+def _physics_worker(model: str, steps: int, cpu: int | None, barrier, results) -> None:
+    """Load ``model``, wait for the others, then ``steps`` bare run() calls (a floor worker)."""
     if cpu is not None and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {cpu})
     import jsbsim
@@ -69,22 +68,39 @@ def _jsbsim_steps(model: str, steps: int, cpu: int | None) -> float:
         q.command(InnerLoopCommand(thrust_norm=0.62))
         fdm = q.jsbsim_exec
     run = fdm.run
+    barrier.wait()
     t0 = time.perf_counter()
     for _ in range(steps):
         run()
-    return time.perf_counter() - t0
+    results.put(time.perf_counter() - t0)
 
 
 def physics_floor(model: str, sim_s_total: float, workers: int) -> float:
-    """Wall time of ``sim_s_total`` seconds of ``model`` physics on ``workers`` processes."""
+    """Wall time of ``sim_s_total`` seconds of ``model`` physics split over ``workers``
+    processes that start together, each on its own CPU (as pinned sweep workers)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
     steps = round(sim_s_total * PHYSICS_HZ / workers)
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    pins = [cpus[i % len(cpus)] if len(cpus) >= workers else None for i in range(workers)]
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        ex.submit(int, 0).result()  # the pool is up before the clock starts
-        t0 = time.perf_counter()
-        list(ex.map(_jsbsim_steps, [model] * workers, [steps] * workers, pins))
-        return time.perf_counter() - t0
+    barrier, results = ctx.Barrier(workers + 1), ctx.Queue()
+    procs = [
+        ctx.Process(
+            target=_physics_worker,
+            args=(model, steps, cpus[i] if len(cpus) >= workers else None, barrier, results),
+        )
+        for i in range(workers)
+    ]
+    for pr in procs:
+        pr.start()
+    barrier.wait()  # every worker has loaded its model
+    t0 = time.perf_counter()
+    for _ in procs:
+        results.get()
+    wall = time.perf_counter() - t0
+    for pr in procs:
+        pr.join()
+    return wall
 
 
 def one_run(how: str, cpu: int, scenario: str, seed: int, out: str) -> dict:
