@@ -7,6 +7,7 @@ Short scenarios (the default one with a shorter ``duration_s``) keep the suite f
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import subprocess
@@ -253,9 +254,29 @@ def test_terminated_when_fly_safety_takes_over(tmp_path):
             if term or trunc:
                 break
         assert term and reward == -10.0
-        assert re.search(r"fly stopped asking.*SAFETY: height .* above ceiling 10 m -> LAND",
+        assert re.search(r"fly took the policy off: SAFETY: height .* above ceiling 10 m -> LAND",
                          info["termination"]), info["termination"]  # fmt: skip
         assert obs[OBS["agl_m"]] > 10.0
+    finally:
+        env.close()
+
+
+def test_a_link_outage_is_one_longer_step_not_the_end(tmp_path):
+    """0.5 s without telemetry (shorter than PX4's COM_OF_LOSS_T, 1 s): fly has nothing to
+    answer, so the step that spans it lasts until its next estimate; the episode goes on."""
+    outage = '\n[[events]]\nt_s = 3.0\nuntil_s = 3.5\ntype = "link_outage"\n'
+    env = HoverEnv(_scenario(tmp_path, 6.0, "outage.toml", outage))
+    try:
+        obs, info = env.reset(seed=0)
+        times = [info["sim_time_s"]]
+        while True:
+            obs, _r, term, trunc, info = env.step(_pd(obs))
+            times.append(info["sim_time_s"])
+            if term or trunc:
+                break
+        assert trunc and not term
+        gaps = [b - a for a, b in itertools.pairwise(times) if b - a > 1.5 / 36]
+        assert len(gaps) == 1 and 0.45 < gaps[0] < 0.6, gaps
     finally:
         env.close()
 

@@ -14,8 +14,8 @@ An episode starts as a run starts: the vehicle on the ground, fly arms it and sw
 attitude-control mode (PX4 OFFBOARD, ArduPilot GUIDED_NOGPS); :meth:`HoverEnv.reset` returns
 the first estimate the policy gets (about 0.2 s of sim time in on PX4). It ends:
 
-- terminated: the vehicle crashed (the vehicle's crash detector), or fly stopped asking for
-  actions (its safety envelope commanded LAND, the autopilot disarmed or left the mode);
+- terminated: the vehicle crashed (the vehicle's crash detector), or fly took the policy off
+  (its safety envelope commanded LAND, the autopilot disarmed or left the mode);
 - truncated: at the last controller step of the scenario's ``duration_s``.
 
 ``reset(seed=s)`` runs the scenario with seed ``s``, as ``sitl run --seed s`` does (the same
@@ -172,20 +172,22 @@ class HoverEnv(gym.Env):
         run, acts = self._run, self._actions
         acts.requested = False
         alive = run.step(cmd)
-        ticks = 0
+        # tick by tick until fly asks again: the next tick, or later while it gets no telemetry
+        # (a scenario's link outage); fly out of its flying phase asks no more
+        in_control = True
         while alive and not acts.requested:
-            ticks += 1
-            if ticks > 1:  # a whole tick without a request: fly no longer asks
+            in_control = self._policy_in_control()
+            if not in_control:
                 break
             alive = run.step()
         vehicle = run.vehicle
         termination = None
         if vehicle.crash.crashed:
             termination = f"crash: {vehicle.crash.reason}"
-        elif not acts.requested:
-            termination = f"fly stopped asking for actions: {self._controller_reason()}"
+        elif not in_control:
+            termination = f"fly took the policy off: {self._controller_reason()}"
         terminated = termination is not None
-        truncated = not terminated and vehicle.clock.tick >= self._end_tick - 1
+        truncated = not terminated and (not alive or vehicle.clock.tick >= self._end_tick - 1)
         obs, info = self._observe()
         info["action_clipped"] = clipped
         reward = self.task.reward(self._errors, terminated)
@@ -220,10 +222,16 @@ class HoverEnv(gym.Env):
         info = {"sim_time_s": t_s, "hover_error_m": hover_error_m, "seed": run.seed}
         return observation(est, *self._errors), info
 
+    def _policy_in_control(self) -> bool:
+        """Whether fly's session is still in its flying phase (the one that steps a policy)."""
+        phase = getattr(self._run.session, "phase", None)
+        return phase is not None and phase.name == "FLYING"
+
     def _controller_reason(self) -> str:
         session = self._run.session
         reason = getattr(session, "reason", "") if session is not None else ""
-        return reason or "no reason given"
+        phase = getattr(session, "phase", None)
+        return reason or f"its session is in phase {getattr(phase, 'name', phase)}"
 
     def _end_run(self) -> None:
         """End the current run where it is: the vehicle stops (as on SIGINT) after answering
