@@ -27,8 +27,12 @@ from typing import TextIO
 
 import numpy as np
 
+from harness.autopilot.battery import BatteryModel
 from harness.autopilot.commander import Commander
 from harness.autopilot.dialects import conventions_for
+from harness.autopilot.estimator_status import EstimatorStatus
+from harness.autopilot.failsafe_params import failsafe_specs
+from harness.autopilot.failsafes import SystemFailsafes
 from harness.autopilot.params import ParameterTable
 from harness.clock import ClockConfig, ClockMode, LockstepStart, SimClock
 from harness.dynamics.crash import CrashDetector
@@ -166,10 +170,17 @@ class SimulatedVehicle:
         self.params = ParameterTable.px4_defaults()
         for spec in conventions.extra_params():
             self.params.add(spec)
+        for spec in failsafe_specs(config.flavor):
+            self.params.add(spec)
         for name, value in config.params.items():
             self.params.set(name, value)
         self._wire_sim_params()
         self.commander = Commander(self.params, conventions=conventions)
+        #: what the estimator can deliver (the failure injections set it), the battery, and
+        #: the failsafes that watch both (harness/autopilot/failsafes.py)
+        self.estimator_status = EstimatorStatus()
+        self.battery = BatteryModel(self.params, ardupilot=config.flavor == "ardupilot")
+        self.failsafes = SystemFailsafes(self.commander, self.battery, self.estimator_status)
         self.clock = SimClock(config.clock)
         #: recordings are flushed once per second of simulation time
         self._ticks_per_s = max(1, round(config.clock.control_hz))
@@ -186,7 +197,11 @@ class SimulatedVehicle:
             signing_key=config.signing_key,
             tap=self._tap if self.tlog else None,
             spin_wall_s=config.clock.lockstep_spin_wall_s,
+            system_id=self.system_id,
         )
+        self.server.telemetry.battery = self.battery
+        self.server.telemetry.estimator_status = self.estimator_status
+        self.server.heartbeat_listeners.append(self.failsafes.on_heartbeat)
         self._stop = threading.Event()
         self._progress = progress
         self._command: InnerLoopCommand = IDLE_COMMAND
@@ -210,6 +225,12 @@ class SimulatedVehicle:
         self._filter_command_hooks = _hooks(self.plugins, "filter_command")
 
     # -- wiring ---------------------------------------------------------------------------------
+
+    @property
+    def system_id(self) -> int:
+        """The MAVLink system id at start: MAV_SYS_ID (PX4) / SYSID_THISMAV (ArduPilot)."""
+        name = "SYSID_THISMAV" if self.config.flavor == "ardupilot" else "MAV_SYS_ID"
+        return int(self.params[name])
 
     def _wire_sim_params(self) -> None:
         """SIM_* parameters change sensor models at run time (over MAVLink PARAM_SET too)."""
@@ -253,6 +274,8 @@ class SimulatedVehicle:
             estimate = filter_estimate(now_s, estimate)
         self.server.poll(now_s)
         self.commander.update(now_s, estimate, crashed)
+        self.battery.update(now_s, self.commander.armed, truth.motor_cmd_norm)
+        self.failsafes.update(now_s)
         for before_publish in self._before_publish_hooks:
             before_publish(now_s, truth, estimate)
         self.server.publish(now_s, estimate, readings, crashed)
@@ -285,6 +308,8 @@ class SimulatedVehicle:
                 if pending_row is not None:
                     self._record(*pending_row)
                     pending_row = None
+                if self.failsafes.marks:  # on this tick's row, as the plugins' marks
+                    self._mark_failsafes()
                 if self.tlog is not None and clock.tick % self._ticks_per_s == 0:
                     self.tlog.flush()
                 if self._progress is not None and now_s >= next_progress_s:
@@ -390,6 +415,12 @@ class SimulatedVehicle:
             server.publish(now_s, estimate, readings, self.crash.crashed)
             answered = server.wait_for_setpoint(now_s, 0.0)
         return answered
+
+    def _mark_failsafes(self) -> None:
+        if self.truth is not None:
+            for m in self.failsafes.marks:
+                self.truth.mark_event(m)
+        self.failsafes.marks.clear()
 
     def _flags(self, crashed: bool) -> tuple[bool, str, bool, bool, bool]:
         """Autopilot flags recorded with a tick: armed, mode, failsafe, offboard signal, crash."""

@@ -202,8 +202,8 @@ def test_inject_failure_over_mavlink(tmp_path):
         deadline = time.monotonic() + 10
         while not _baro_healthy(peer):
             assert time.monotonic() < deadline, "baro not back after 'ok'"
-        # what we do not model: unsupported
-        for unit, ftype in ((2, 1), (100, 1), (3, 5), (101, 3)):
+        # what we do not model: unsupported (optical flow, airspeed, a slow baro, motor garbage)
+        for unit, ftype in ((5, 1), (8, 1), (3, 5), (101, 3)):
             result = _ack(peer, INJECT, (unit, ftype, 0, nan, nan, nan, nan))
             assert result == mavlink.MAV_RESULT_UNSUPPORTED, (unit, ftype)
         assert _ack(peer, INJECT, (101, 1, 2, nan, nan, nan, nan)) == mavlink.MAV_RESULT_ACCEPTED

@@ -43,6 +43,8 @@ def test_every_vehicle_type_loads_with_defaults_or_required_params():
         "mode": 'name = "HOLD"', "goto": "north_m = 1, east_m = 2, alt_m = 3",
         "orbit": "radius_m = 5", "change_speed": "speed_mps = 2",
         "position_setpoint": "north_m = 1, east_m = 2, alt_m = 3",
+        # failure injection (issue 20)
+        "failure": 'unit = "gps"', "battery": "remaining_pct = 20",
     }  # fmt: skip
     for i, (name, etype) in enumerate(sorted(EVENT_TYPES.items())):
         span = "" if etype.span == "instant" else "duration_s = 2\n"

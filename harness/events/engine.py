@@ -45,12 +45,14 @@ from harness.events.failure_injection import (
     TYPE_WRONG,
     UNIT_ACCEL,
     UNIT_BARO,
+    UNIT_BATTERY,
     UNIT_DISTANCE_SENSOR,
     UNIT_GPS,
     UNIT_GYRO,
     UNIT_MAG,
     UNIT_MAVLINK_SIGNAL,
     UNIT_MOTOR,
+    UNIT_RC_SIGNAL,
     FailureInjection,
 )
 from harness.events.faults import FAULTS
@@ -105,12 +107,14 @@ __all__ = [
     "TYPE_WRONG",
     "UNIT_ACCEL",
     "UNIT_BARO",
+    "UNIT_BATTERY",
     "UNIT_DISTANCE_SENSOR",
     "UNIT_GPS",
     "UNIT_GYRO",
     "UNIT_MAG",
     "UNIT_MAVLINK_SIGNAL",
     "UNIT_MOTOR",
+    "UNIT_RC_SIGNAL",
     "ClockMode",
     "ControllerPause",
     "Event",
@@ -162,6 +166,8 @@ class EventEngine(FailureInjection):
         self.tick_s = 1.0 / 36.0
         self._latency: list[tuple[float, float]] | None = None
         self._t_burst = 0.0
+        #: this tick's readings after every injection (what the failure models fuse)
+        self.readings_out: SensorReadings | None = None
 
     def _rng(self, *key: int) -> np.random.Generator:
         return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(SPAWN_KEY, *key)))
@@ -188,6 +194,7 @@ class EventEngine(FailureInjection):
         self._timeline.sort(key=lambda x: (x[0], -x[1], x[3].index))
         vehicle.commander.failure_injection_handler = self.inject_failure
         self._wire_sim_params()
+        self._wire_failure_params()
         lockstep = vehicle.config.clock.mode is ClockMode.LOCKSTEP
         self._latency = [] if lockstep and vehicle.config.truth_csv is not None else None
 
@@ -221,6 +228,7 @@ class EventEngine(FailureInjection):
         for inj in self.active:
             if inj.uses_readings:
                 readings = inj.readings(now_s, readings)
+        self.readings_out = readings
         return readings
 
     def filter_estimate(self, now_s: float, estimate: VehicleState) -> VehicleState:

@@ -86,7 +86,9 @@ class FaultyLink(Link):
         self.to_controller = LinkFaultState()
         self._held: deque[tuple[float, bytes]] = deque()
         self._last_release_s = -1.0
-        self.stats = {"dropped_in": 0, "dropped_out": 0, "delayed_in": 0}
+        #: message ids whose datagrams never reach the vehicle (an RC signal failure)
+        self.drop_msg_ids: frozenset[int] = frozenset()
+        self.stats = {"dropped_in": 0, "dropped_out": 0, "delayed_in": 0, "dropped_rc": 0}
 
     # -- Link interface -----------------------------------------------------------------------
     def fileno(self) -> int:
@@ -101,6 +103,8 @@ class FaultyLink(Link):
 
     def recv(self) -> list[bytes]:
         chunks = self.inner.recv()
+        if self.drop_msg_ids and chunks:
+            chunks = self._drop_ids(chunks)
         f = self.to_vehicle
         if not f.active and not self._held:
             return chunks
@@ -127,6 +131,18 @@ class FaultyLink(Link):
         while self._held and self._held[0][0] <= now + 1e-9:
             out.append(self._held.popleft()[1])
         return out
+
+    def _drop_ids(self, chunks: list[bytes]) -> list[bytes]:
+        kept = []
+        for chunk in chunks:
+            ids = frame_msg_ids(chunk)
+            if self.drop_msg_ids.isdisjoint(ids):
+                kept.append(chunk)
+                continue
+            self.stats["dropped_rc"] += 1
+            if MSG_SET_ATTITUDE_TARGET in ids or MSG_MANUAL_CONTROL in ids:
+                self._on_answer()
+        return kept
 
     def send(self, data: bytes) -> None:
         f = self.to_controller

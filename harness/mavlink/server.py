@@ -287,6 +287,8 @@ class VehicleServer(InputDispatch, MessageHandlers, ParamProtocol, OutputAndLock
         #: Wall seconds that wait_for_setpoint busy-polls before it blocks in select.
         self.spin_wall_s = spin_wall_s
         self._last_burst: list[bytes] = []
+        #: f(now_s, src_system, mav_type) for every HEARTBEAT from another system (failsafes)
+        self.heartbeat_listeners: list = []
         self._handlers = {
             _HEARTBEAT: self._on_heartbeat,
             _PING: self._on_ping,

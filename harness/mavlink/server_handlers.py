@@ -60,6 +60,8 @@ class MessageHandlers:
     # ------------------------------------------------------------------ handlers
     def _on_heartbeat(self, m, src_sys, src_comp):
         self.conventions.on_heartbeat(self._now_s, src_sys, self.params)
+        for listener in self.heartbeat_listeners:
+            listener(self._now_s, src_sys, m.type)
 
     def _on_set_mode(self, m, src_sys, src_comp):
         """SET_MODE: ArduPilot answers with a COMMAND_ACK for "command" 11 (the message id)."""

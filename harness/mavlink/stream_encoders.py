@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 
-from harness.autopilot.conventions import MODE_FLAG_SAFETY_ARMED
+from harness.autopilot.battery import CHARGE_CRITICAL
+from harness.autopilot.conventions import MAV_AUTOPILOT_PX4, MODE_FLAG_SAFETY_ARMED
 from harness.mavlink.message_ids import (
     ALTITUDE,
     ATTITUDE,
@@ -60,6 +61,8 @@ FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
 UNIX_EPOCH_AT_BOOT_US = 1_704_067_200_000_000
 
 _EARTH_MAG_NED_GAUSS = (0.18, 0.01, 0.45)  # roughly Berlin
+#: GPS_RAW_INT reports no fix once the receiver was silent this long [s]
+GPS_LOST_S = 1.0
 _SEA_LEVEL_PA = 101325.0
 
 
@@ -139,8 +142,11 @@ class StreamEncoders:
         enabled = present & ~S_MOTORS
         if c.armed:
             enabled |= S_MOTORS
-        health = S_MAG | S_RATE_CTRL | S_ATT_CTRL | S_YAW_POS | S_Z_CTRL | S_XY_CTRL | S_MOTORS
-        health |= S_AHRS | S_BATTERY
+        health = S_RATE_CTRL | S_ATT_CTRL | S_YAW_POS | S_Z_CTRL | S_XY_CTRL | S_MOTORS | S_AHRS
+        if self.estimator_status.mag_healthy:
+            health |= S_MAG
+        if self.battery.level < CHARGE_CRITICAL:
+            health |= S_BATTERY
         if self._healthy("imu", now_s):
             health |= S_GYRO | S_ACCEL
         if self._healthy("baro", now_s):
@@ -162,7 +168,7 @@ class StreamEncoders:
             health,
             250,  # load 25 %
             _u16(self.battery_voltage_v() * 1000.0),
-            _i16(self.battery_current_a * 100.0),
+            _i16(self.battery.current_a * 100.0),
             0,
             _u16(errors),
             0,
@@ -207,21 +213,23 @@ class StreamEncoders:
         return self.framer.pack(self._t[SYSTEM_TIME], UNIX_EPOCH_AT_BOOT_US + t_us, tb_ms)
 
     def _battery_status(self, now_s, tb_ms, t_us, st):
-        cell_mv = _u16(self.battery_voltage_v() * 250.0)
-        cells = (cell_mv, cell_mv, cell_mv, cell_mv) + (65535,) * 6
+        b = self.battery
+        n = min(b.cells, 10)
+        cell_mv = _u16(b.voltage_v() * 1000.0 / n)
+        cells = (cell_mv,) * n + (65535,) * (10 - n)
         return self.framer.pack(
             self._t[BATTERY_STATUS],
-            int(self.battery_consumed_mah),
+            int(b.consumed_mah),
             -1,  # energy consumed unknown
             2500,  # 25 degC
             *cells,
-            _i16(self.battery_current_a * 100.0),
+            _i16(b.current_a * 100.0),
             0,  # id
             1,  # MAV_BATTERY_FUNCTION_ALL
             1,  # MAV_BATTERY_TYPE_LIPO
-            int(self.battery_remaining() * 100.0),
+            int(b.remaining() * 100.0),
             0,  # time_remaining unknown
-            1,  # MAV_BATTERY_CHARGE_STATE_OK
+            b.level,  # MAV_BATTERY_CHARGE_STATE
             0,
             0,
             0,
@@ -232,8 +240,8 @@ class StreamEncoders:
 
     def _gps_raw_int(self, now_s, tb_ms, t_us, st):
         g = self.gps
-        if g is None:
-            return None
+        if g is None or not self._healthy("gps", now_s, GPS_LOST_S):
+            return self._gps_raw_no_fix(t_us)
         vn, ve, _vd = g.vel_ned_mps.tolist()
         speed = math.hypot(vn, ve)
         cog = _u16((math.degrees(math.atan2(ve, vn)) % 360.0) * 100.0) if speed > 0.2 else 65535
@@ -257,7 +265,17 @@ class StreamEncoders:
             0,
         )
 
+    def _gps_raw_no_fix(self, t_us):
+        """GPS_RAW_INT of a receiver without a fix (GPS failed): fix_type NO_GPS, no
+        satellites, position zero, accuracies unknown."""
+        return self.framer.pack(
+            self._t[GPS_RAW_INT], t_us, 0, 0, 0, 65535, 65535, 0, 65535, 0, 0, 0, 0, 0, 0, 0, 0
+        )
+
     def _global_position_int(self, now_s, tb_ms, t_us, st):
+        px4 = self.commander.conventions.mav_autopilot == MAV_AUTOPILOT_PX4
+        if not self.estimator_status.global_valid and px4:
+            return None  # PX4 publishes no global position without a valid estimate
         vn, ve, vd = st.vel_ned_mps.tolist()
         home = self.commander.home_ned_m
         rel = -(float(st.pos_ned_m[2]) - (home[2] if home else 0.0))
@@ -332,6 +350,9 @@ class StreamEncoders:
         mz = 2 * (x * z + w * y) * mn + 2 * (y * z - w * x) * me + (1 - 2 * (x * x + y * y)) * md
         b = self.baro
         fields = 0x3F | 0x1C0
+        if not self.estimator_status.mag_healthy:  # compass failed: no mag fields
+            mx = my = mz = 0.0
+            fields = 0x3F
         if b is not None:
             pressure_hpa, palt, temp = b.pressure_pa * 0.01, b.alt_m, b.temperature_degc
             fields |= 0x200 | 0x800 | 0x1000

@@ -18,16 +18,20 @@ DISTANCE_SENSOR carry the noisy sensor readings.
 
 The encoder is assembled from mixins: :mod:`harness.mavlink.stream_encoders` (one encoder per
 streamed message) and :mod:`harness.mavlink.reply_encoders` (replies to requests);
-:class:`TelemetryEncoder` keeps the framer, the newest readings, the battery model and
-:meth:`~TelemetryEncoder.encode`. The scheduler lives in :mod:`harness.mavlink.stream_scheduler`,
-the ids in :mod:`harness.mavlink.message_ids`. Every name this module had before the split is
-still importable from here.
+:class:`TelemetryEncoder` keeps the framer, the newest readings, the battery
+(:mod:`harness.autopilot.battery`) and :meth:`~TelemetryEncoder.encode`. The scheduler lives
+in :mod:`harness.mavlink.stream_scheduler`, the ids in :mod:`harness.mavlink.message_ids`.
+Every name this module had before the split is still importable from here. GLOBAL_POSITION_INT
+is withheld (PX4) and SYS_STATUS reports the compass and battery unhealthy as the vehicle's
+:class:`~harness.autopilot.estimator_status.EstimatorStatus` and battery say.
 """
 
 from __future__ import annotations
 
+from harness.autopilot.battery import BatteryModel
 from harness.autopilot.commander import Commander
 from harness.autopilot.conventions import MODE_FLAG_SAFETY_ARMED
+from harness.autopilot.estimator_status import EstimatorStatus
 from harness.dynamics.state import VehicleState
 from harness.mavlink.message_ids import (
     ALTITUDE,
@@ -184,10 +188,10 @@ class TelemetryEncoder(StreamEncoders, NavStreamEncoders, ReplyEncoders):
         self.gps = None
         self.rangefinder = None
         self._last_seen: dict[str, float] = {}
-        # battery model (4S LiPo, PX4 SITL-like: drains to 50 % and stays there)
-        self.battery_consumed_mah = 0.0
-        self.battery_current_a = 0.0
-        self._last_batt_t: float | None = None
+        #: the battery (harness/autopilot/battery.py; the vehicle hands in the one its
+        #: failsafes watch and steps it every tick) and the estimator's validity flags
+        self.battery = BatteryModel(commander.params)
+        self.estimator_status = EstimatorStatus()
         self.uid = 0x534D505349544C31  # "SMPSITL1"
         self._t = {
             m: message_type(m)
@@ -242,23 +246,14 @@ class TelemetryEncoder(StreamEncoders, NavStreamEncoders, ReplyEncoders):
         return t is not None and now_s - t <= max_age_s
 
     def _update_battery(self, now_s: float, state: VehicleState) -> None:
-        dt = 0.0 if self._last_batt_t is None else max(0.0, now_s - self._last_batt_t)
-        self._last_batt_t = now_s
-        if self.commander.armed:
-            m = state.motor_cmd_norm
-            mean = float(m[0] + m[1] + m[2] + m[3]) * 0.25
-            self.battery_current_a = 0.5 + 30.0 * mean**1.5
-        else:
-            self.battery_current_a = 0.3
-        self.battery_consumed_mah += self.battery_current_a * dt / 3.6
+        """Step the battery to ``now_s`` (a no-op when the vehicle already did this tick)."""
+        self.battery.update(now_s, self.commander.armed, state.motor_cmd_norm)
 
     def battery_remaining(self) -> float:
-        cap_mah = self.commander.params["SIM_BATT_CAP_AH"] * 1000.0
-        return max(0.5, 1.0 - self.battery_consumed_mah / cap_mah)
+        return self.battery.remaining()
 
     def battery_voltage_v(self) -> float:
-        rem = self.battery_remaining()
-        return 4.0 * (3.5 + 0.7 * rem) - 0.01 * self.battery_current_a
+        return self.battery.voltage_v()
 
     # -- burst ------------------------------------------------------------------------------
     def encode(self, msg_ids: list[int], now_s: float, state: VehicleState) -> list[bytes]:

@@ -56,6 +56,25 @@ CHANNEL_NAMES = (
 )  # fmt: skip
 
 
+#: MAV_CMD_INJECT_FAILURE's failure units (PX4 FAILURE_UNIT) and types (FAILURE_TYPE): the
+#: names of the ``failure`` event; harness/events/failure_injection.py executes them
+FAILURE_UNITS: dict[str, int] = {
+    "gyro": 0, "accel": 1, "mag": 2, "baro": 3, "gps": 4, "optical_flow": 5, "vio": 6,
+    "distance_sensor": 7, "airspeed": 8, "battery": 100, "motor": 101, "servo": 102,
+    "avoidance": 103, "rc_signal": 104, "mavlink_signal": 105,
+}  # fmt: skip
+FAILURE_TYPES = ("ok", "off", "stuck", "garbage", "wrong", "slow", "delayed", "intermittent")
+_SENSOR_FAILURES = ("off", "stuck", "garbage", "wrong", "delayed", "intermittent")
+#: the failure types each unit has here ("ok", the end of a failure, goes with every one);
+#: any other combination is refused (MAVLink: MAV_RESULT_UNSUPPORTED)
+SUPPORTED_FAILURES: dict[str, tuple[str, ...]] = {
+    "gyro": _SENSOR_FAILURES, "accel": _SENSOR_FAILURES, "mag": ("off", "stuck"),
+    "baro": _SENSOR_FAILURES, "gps": _SENSOR_FAILURES, "distance_sensor": _SENSOR_FAILURES,
+    "battery": ("off",), "motor": ("off",), "rc_signal": ("off",),
+    "mavlink_signal": ("off", "delayed", "intermittent"),
+}  # fmt: skip
+
+
 def _vehicle_event_types() -> list[EventType]:
     """The perturbations executed by the vehicle (``harness/events``), see docs/scenarios.md."""
     channel = EventParam("choice", default="alt", choices=CHANNEL_NAMES)
@@ -210,6 +229,28 @@ def _vehicle_event_types() -> list[EventType]:
                 "loss": _f(0.0, min=0.0, max=1.0),
                 "direction": link_dir,
             },
+        ),
+        EventType(
+            "failure",
+            "MAV_CMD_INJECT_FAILURE from the timeline: unit (gps, baro, mag, motor, battery, "
+            "rc_signal, mavlink_signal, gyro, accel, distance_sensor) fails the failure way "
+            "(off, stuck, wrong, ...) with the estimator's and the failsafes' reaction; an "
+            "interval ends with failure 'ok'. instance: the motor 1-4 (0 = all) or sensor",
+            "vehicle",
+            "either",
+            {
+                "unit": EventParam("choice", required=True, choices=tuple(SUPPORTED_FAILURES)),
+                "failure": EventParam("choice", default="off", choices=FAILURE_TYPES[1:]),
+                "instance": EventParam("int", default=0, min=0, max=4),
+            },
+        ),
+        EventType(
+            "battery",
+            "the battery's state of charge jumps to remaining_pct (it drains on from there, "
+            "below SIM_BAT_MIN_PCT too): the battery warnings and failsafes follow",
+            "vehicle",
+            "instant",
+            {"remaining_pct": _f(required=True, min=0.0, max=100.0)},
         ),
         EventType(
             "link_outage",

@@ -6,7 +6,7 @@ import itertools
 from dataclasses import dataclass
 from typing import Any
 
-from harness.scenario.sections.event_types import EVENT_TYPES, EventType
+from harness.scenario.sections.event_types import EVENT_TYPES, SUPPORTED_FAILURES, EventType
 from harness.scenario.validation import _describe, _Validator
 
 
@@ -93,6 +93,21 @@ def _check_event_params(v: _Validator, type_name: str, params: dict, path: tuple
             f"expected max_norm > min_norm, got min_norm = {params['min_norm']:g}, "
             f"max_norm = {params['max_norm']:g}",
         )
+    if type_name == "failure":
+        unit, failure = params["unit"], params["failure"]
+        if failure not in SUPPORTED_FAILURES[unit]:
+            raise v.error(
+                (*path, "failure"),
+                f"unit {unit!r} cannot fail {failure!r} here; it has "
+                f"{', '.join(SUPPORTED_FAILURES[unit])}",
+                failure,
+            )
+        if params["instance"] and unit != "motor" and params["instance"] != 1:
+            raise v.error(
+                (*path, "instance"),
+                f"instance {params['instance']}: a {unit} has one instance here (0 or 1; "
+                "motors 1-4)",
+            )
     if type_name == "setpoint_offset" and not any(
         params[k] for k in ("alt_m", "north_m", "east_m")
     ):
