@@ -9,6 +9,9 @@
 3. lockstep: ``sitl vehicle --clock lockstep`` as a subprocess, and this process as a minimal
    pymavlink controller answering each LOCAL_POSITION_NED with one SET_ATTITUDE_TARGET
    (``fly``'s receive path: busy-poll, DatagramParser; see :func:`lockstep_loop`).
+4. lockstep with the position controller on (issue 19): the same, answering with
+   SET_POSITION_TARGET_LOCAL_NED in OFFBOARD (hover at 2 m), so the vehicle's cascade runs
+   every tick; its ratio to 3. in the same run.
 
 Prints each figure and the ratios lockstep/raw and wrapper/raw per run and their medians over
 ``--repeat`` runs (default 3): absolute speeds on a shared VM swing 2-3x minute to minute, so
@@ -64,8 +67,14 @@ def wrapper_loop(sim_seconds: float, physics_hz: float = 360.0, control_hz: floa
     return ticks * steps / (time.perf_counter() - t0)
 
 
-def lockstep_loop(sim_seconds: float, spin_s: float = 0.002) -> tuple[float, int]:
+def lockstep_loop(
+    sim_seconds: float, spin_s: float = 0.002, position: bool = False
+) -> tuple[float, int]:
     """Real-time factor of the two-process lockstep loop; also returns ticks answered.
+
+    ``position``: answer with SET_POSITION_TARGET_LOCAL_NED (hold 2 m over the start) after
+    arming in OFFBOARD, so the vehicle's own position controller (issue 19) flies every tick,
+    instead of SET_ATTITUDE_TARGET on the ground.
 
     The controller is what ``fly`` does on its receive path, minus the policy: non-blocking
     receive with a ``spin_s`` busy-poll (sched_yield) before blocking in select, whole datagrams
@@ -86,6 +95,9 @@ def lockstep_loop(sim_seconds: float, spin_s: float = 0.002) -> tuple[float, int
     parser = DatagramParser(mav, wanted={mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED})
     framer = Framer(255, 190)
     sat = message_type(mavlink2.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
+    spt = message_type(mavlink2.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED)
+    cml = message_type(mavlink2.MAVLINK_MSG_ID_COMMAND_LONG)
+    position_mask = 8 | 16 | 32 | 64 | 128 | 256 | 2048  # position + yaw, as MAVSDK sends it
     cmd = [
         sys.executable, "-m", "harness.cli", "vehicle", "--clock", "lockstep",
         "--lockstep-start", "wait", "--mavlink", f"udpout://127.0.0.1:{port}",
@@ -123,11 +135,19 @@ def lockstep_loop(sim_seconds: float, spin_s: float = 0.002) -> tuple[float, int
                 tb = msg.time_boot_ms
                 if t_first is None:
                     t_first = (time.perf_counter(), tb)
-                # SET_ATTITUDE_TARGET in wire order: time_boot_ms, q[4], body rates, thrust,
-                # target system/component, type_mask (ignore body rates)
-                sendto(
-                    framer.pack(sat, tb, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1, 1, 0x07), peer
-                )
+                if position:
+                    # SET_POSITION_TARGET_LOCAL_NED in wire order: time_boot_ms, x, y, z, v, a,
+                    # yaw, yaw rate, type_mask, target system/component, frame (LOCAL_NED)
+                    sendto(framer.pack(spt, tb, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                       0.0, 0.0, position_mask, 1, 1, 1), peer)  # fmt: skip
+                    if answered == 0:  # arm, then OFFBOARD (COMMAND_LONG in wire order)
+                        sendto(framer.pack(cml, 1, 0, 0, 0, 0, 0, 0, 400, 1, 1, 0), peer)
+                        sendto(framer.pack(cml, 1, 6, 0, 0, 0, 0, 0, 176, 1, 1, 0), peer)
+                else:
+                    # SET_ATTITUDE_TARGET in wire order: time_boot_ms, q[4], body rates,
+                    # thrust, target system/component, type_mask (ignore body rates)
+                    sendto(framer.pack(sat, tb, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1, 1,
+                                       0x07), peer)  # fmt: skip
                 answered += 1
                 last = (time.perf_counter(), tb)
     finally:
@@ -155,13 +175,18 @@ def main() -> None:
         rtf_raw = raw_jsbsim(args.sim_seconds) / 360.0
         rtf_wrapped = wrapper_loop(args.sim_seconds) / 360.0
         rtf_lockstep, answered = lockstep_loop(args.sim_seconds, args.spin_s)
-        rows.append((rtf_raw, rtf_wrapped, rtf_lockstep, rtf_lockstep / rtf_raw))
+        rtf_position, _ = lockstep_loop(args.sim_seconds, args.spin_s, position=True)
+        rows.append((rtf_raw, rtf_wrapped, rtf_lockstep, rtf_lockstep / rtf_raw, rtf_position,
+                     rtf_position / rtf_lockstep))  # fmt: skip
         print(
             f"run {i + 1}: raw {rtf_raw:6.1f}x  QuadrotorFdm {rtf_wrapped:6.1f}x  lockstep "
-            f"{rtf_lockstep:6.1f}x ({answered} ticks)  lockstep/raw {rtf_lockstep / rtf_raw:.3f}",
+            f"{rtf_lockstep:6.1f}x ({answered} ticks)  lockstep/raw {rtf_lockstep / rtf_raw:.3f}"
+            f"  position controller {rtf_position:6.1f}x ({rtf_position / rtf_lockstep:.3f} of "
+            "lockstep)",
             flush=True,
         )
-    raw, wrapped, lockstep, ratio = (statistics.median(col) for col in zip(*rows, strict=True))
+    cols = [statistics.median(col) for col in zip(*rows, strict=True)]
+    raw, wrapped, lockstep, ratio, position, position_ratio = cols
     print(f"medians of {args.repeat} runs:")
     print(
         f"raw JSBSim run()        : {raw * 360.0:10.0f} steps/s = {raw:6.1f}x real time at 360 Hz"
@@ -171,6 +196,8 @@ def main() -> None:
     print(f"ratio wrapper / raw     : {wrapped / raw:.3f}")
     print(f"ratio lockstep / raw    : {ratio:.3f}   (median of the per-run ratios; target >= 0.35)")
     print(f"lockstep target 150x    : {'met' if lockstep >= 150 else 'NOT met'}")
+    print(f"lockstep, position ctl  : {position:6.1f}x real time (OFFBOARD position targets)")
+    print(f"ratio position / attitude: {position_ratio:.3f}   (median of the per-run ratios)")
 
 
 if __name__ == "__main__":
