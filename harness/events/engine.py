@@ -30,6 +30,7 @@ from harness.clock import ClockMode
 from harness.dynamics.state import InnerLoopCommand, VehicleState
 from harness.events.channels import CHANNELS, GROUPS
 from harness.events.failure_injection import (
+    FAILURE_EVENTS,
     FAILURE_TYPE_NAMES,
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_FAILED,
@@ -186,7 +187,8 @@ class EventEngine(FailureInjection):
         for e in self.events:
             rng = self._rng(e.index)
             inj = make_mission_injection(self, e.type, e.params, rng)
-            inj = inj or make_injection(self, e, rng)
+            failure = FAILURE_EVENTS.get(e.type)  # failure, battery
+            inj = inj or (failure(self, e.params, rng) if failure else make_injection(self, e, rng))
             self._timeline.append((e.t_s, 0, "start", e, inj))
             if e.end_s > e.t_s:
                 self._timeline.append((e.end_s, 1, "end", e, inj))
