@@ -21,7 +21,7 @@
 COMMAND_INT carries lat/lon as degrees * 1e7 in x/y and the altitude in z, which PX4 reads as
 param 5/6/7 whatever the frame says (the server converts). A mixin of
 :class:`~harness.autopilot.commander.Commander`; ArduCopter's answers live in its dialect
-(:mod:`harness.autopilot.ardupilot_commands`).
+(:mod:`harness.autopilot.ardupilot_guided`).
 """
 
 from __future__ import annotations
