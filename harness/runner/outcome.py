@@ -24,7 +24,8 @@ class ProcessOutcome:
     argv: list[str]
     pid: int | None = None
     returncode: int | None = None
-    stopped_by: str | None = None  # None (exited by itself), "runner", "event", "timeout"
+    #: None (exited by itself), "runner", "event", "timeout", "failsafe" (after the vehicle's)
+    stopped_by: str | None = None
     failed: bool = False
     note: str = ""
     last_line: str = ""
@@ -102,7 +103,8 @@ def _classify_controller_exit(
 ) -> None:
     """What a controller's own exit means, once the vehicle is done too.
 
-    Expected: after a runner event that ends it, or after the vehicle cut the link. An exit at
+    Expected: after a runner event that ends it, after the vehicle cut the link, or after the
+    vehicle's failsafe took over (truth.csv's first ``failsafe`` mark). An exit at
     the vehicle's end (seen within the last progress period, ``fly`` heeds the POWEROFF
     HEARTBEAT) is never a process failure; a non-zero code there is the controller's own verdict
     on its session, kept in the note. Anything else non-zero, or death by a signal, is a failure.
@@ -117,6 +119,13 @@ def _classify_controller_exit(
         return
     if code == 0:
         return
+    failsafe_s = first_failsafe_s(paths.truth_csv)
+    if exit_s >= failsafe_s - 1e-9:
+        # the vehicle's failsafe (battery, position or link loss ...) took the control away:
+        # a controller that ends its session then does what it should
+        ctl.stopped_by = "failsafe"
+        ctl.note = f"exited after the vehicle's failsafe at {failsafe_s:g} s"
+        return
     how = _describe_exit(code)
     at_end = vehicle_ended and exit_s >= duration_s - PROGRESS_PERIOD_S - 1e-9
     if at_end and code is not None and code > 0:
@@ -127,6 +136,21 @@ def _classify_controller_exit(
     _report_failure(
         result, ctl, f"controller {how} mid-run at about t={exit_s:.1f} s sim", paths.controller_log
     )
+
+
+def first_failsafe_s(truth_csv: Path) -> float:
+    """Sim time of truth.csv's first ``failsafe`` event mark (inf: none, or no file)."""
+    try:
+        with truth_csv.open(encoding="utf-8") as f:
+            next(f, None)  # header
+            for line in f:
+                if "failsafe" in line:
+                    t, _, rest = line.partition(",")
+                    if "failsafe" in rest.rsplit(",", 1)[-1].strip().split("|"):
+                        return float(t)
+    except (OSError, ValueError):
+        pass
+    return float("inf")
 
 
 def _report_failure(result: LaunchResult, proc: ProcessOutcome, what: str, log: Path) -> None:
