@@ -224,3 +224,39 @@ def test_an_action_run_ends_cleanly_and_can_be_closed_mid_flight(tmp_path):
     truth = read_csv_columns(tmp_path / "mid" / "truth.csv")
     assert t_stop < 3.0 and float(truth["time_s"][-1]) == pytest.approx(t_stop, abs=0.1)
     assert "vehicle powered off" in (tmp_path / "mid" / "controller.log").read_text()
+
+
+def test_the_memory_link_ends_keep_udp_semantics_and_drop_bad_datagrams():
+    """The vehicle's end decodes whole datagrams like UDP (junk dropped and counted, never
+    raised); the controller's end sends nothing before it heard the vehicle (udpin)."""
+    from controllers.link.connection import open_connection
+    from controllers.link.memory import MemoryTransport
+    from harness.dynamics.fdm import QuadrotorFdm
+    from harness.mavlink.memory_link import MemoryLink
+    from harness.mavlink.server import VehicleServer
+    from link_protocol.memory_wire import MemoryWire
+
+    wire = MemoryWire()
+    conn = open_connection("udpin://127.0.0.1:14540", transport=MemoryTransport(wire))
+    conn.mav.heartbeat_send(18, 8, 0, 0, 4)
+    assert not wire.to_vehicle  # no peer heard yet: dropped, as a udpin socket would
+    server = VehicleServer([MemoryLink(wire)])
+    try:
+        server.poll(0.0)
+        assert server.stats["rx_packets"] == 0
+        server.publish(0.0, QuadrotorFdm().state())
+        assert wire.to_controller and conn.pending(0)
+        while conn.recv():
+            pass
+        conn.mav.heartbeat_send(18, 8, 0, 0, 4)  # now answered
+        wire.to_vehicle.append(b"\xfd\x09garbage that is no frame")
+        server.poll(0.1)
+        assert server.stats["rx_packets"] == 1  # the heartbeat
+        dropped = sum(server.stats[k] for k in ("malformed", "garbage_chunks", "bad_crc"))
+        assert dropped >= 1
+    finally:
+        server.close()
+        conn.close()
+    server_closed_send = len(wire.to_vehicle)
+    conn.mav.heartbeat_send(18, 8, 0, 0, 4)
+    assert len(wire.to_vehicle) == server_closed_send and wire.dropped >= 1
