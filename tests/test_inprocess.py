@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -260,3 +261,21 @@ def test_the_memory_link_ends_keep_udp_semantics_and_drop_bad_datagrams():
     server_closed_send = len(wire.to_vehicle)
     conn.mav.heartbeat_send(18, 8, 0, 0, 4)
     assert len(wire.to_vehicle) == server_closed_send and wire.dropped >= 1
+
+
+def test_the_runs_seed_reaches_fly_smp_and_the_environment_is_left_alone(tmp_path, monkeypatch):
+    """fly smp draws its reservoir from SITL_SEED, set for the build only (then restored)."""
+    monkeypatch.setenv("SITL_SEED", "keep")
+    sc = loads_scenario(tiny_smp_scenario("seeded", 2.0, 1.0, noise_free=True))
+
+    def fly(seed: int, name: str) -> bytes:
+        run = InProcessRun(sc, RunPaths(tmp_path / name), seed=seed, pause_each_tick=False)
+        try:
+            run.reset()
+            assert os.environ["SITL_SEED"] == "keep"
+        finally:
+            run.close()
+        return (tmp_path / name / "controller.csv").read_bytes()
+
+    five = fly(5, "a")
+    assert fly(5, "b") == five and fly(6, "c") != five

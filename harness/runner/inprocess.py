@@ -35,6 +35,7 @@ import argparse
 import contextlib
 import os
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -130,6 +131,30 @@ class _ProgressLines:
         self.log.flush()
 
 
+class _SeedEnv:
+    """``SITL_SEED`` = the run's seed while ``fly`` builds its policy (``fly smp`` draws its
+    reservoir from it, as from the launcher's environment), then what it was. The variable is
+    the process's: runs in threads of one process (a Dask worker) build one at a time."""
+
+    _lock = threading.Lock()
+
+    def __init__(self, seed: int) -> None:
+        self._lock.acquire()
+        self._held = True
+        self._saved = os.environ.get("SITL_SEED")
+        os.environ["SITL_SEED"] = str(seed)
+
+    def release(self) -> None:
+        if not self._held:
+            return
+        self._held = False
+        if self._saved is None:
+            os.environ.pop("SITL_SEED", None)
+        else:
+            os.environ["SITL_SEED"] = self._saved
+        self._lock.release()
+
+
 class InProcessRun:
     """Vehicle + controller + in-memory link of one scenario run (see the module docstring).
 
@@ -187,7 +212,6 @@ class InProcessRun:
         self._pause_t0 = time.monotonic()
         self._logs: list[IO[str]] = []
         self._routing: contextlib.ExitStack | None = None
-        self._saved_seed_env: str | None = None
 
     # -- life cycle -------------------------------------------------------------------------
 
@@ -256,9 +280,6 @@ class InProcessRun:
         self._logs = [self._ctl_log, self._veh_log]
         self._routing = contextlib.ExitStack()
         self._routing.enter_context(routed_streams())
-        # the run's seed, for controllers that draw their own (fly smp), as the launcher's env
-        self._saved_seed_env = os.environ.get("SITL_SEED")
-        os.environ["SITL_SEED"] = str(self.seed)
         self._main = getcurrent()
         self._paused_s, self._pause_t0 = 0.0, time.monotonic()
         self._ctl = greenlet(self._controller_main, parent=self._main)
@@ -335,17 +356,13 @@ class InProcessRun:
         for f in self._logs:
             f.close()
         self._logs = []
-        if self._saved_seed_env is None:
-            os.environ.pop("SITL_SEED", None)
-        else:
-            os.environ["SITL_SEED"] = self._saved_seed_env
-        self._saved_seed_env = None
 
     # -- the two ends -----------------------------------------------------------------------
 
     def _controller_main(self) -> int:
         route_to(self._ctl_log)
         code: int
+        self._seed_env = _SeedEnv(self.seed)
         try:
             code = fly_cli.main(
                 self.controller_argv[3:],
@@ -361,6 +378,8 @@ class InProcessRun:
         except BaseException:  # what the interpreter does with an uncaught exception
             traceback.print_exc()
             code = 1
+        finally:
+            self._seed_env.release()
         self.controller_code = code
         self.controller_exit_s = self.sim_time_s
         vehicle = self.vehicle
@@ -372,6 +391,7 @@ class InProcessRun:
 
     def _on_session(self, session) -> None:
         self.session = session
+        self._seed_env.release()  # the policy is built: it has read the variable
 
     def _vehicle_main(self):
         route_to(self._veh_log)
