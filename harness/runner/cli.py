@@ -104,7 +104,8 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         "--in-process",
         action="store_true",
         help="run the vehicle and fly's policy in this one process over an in-memory MAVLink "
-        "link (same bytes, same truth.csv/controller.csv as the two processes, ~5x faster); "
+        "link (same bytes, same truth.csv/controller.csv as the two processes; no sockets or "
+        "hand-offs between processes: pid_hover ~2x faster here); "
         "a scenario whose controller is not a built-in fly policy (or that has runner events) "
         "runs as two processes, with a note why",
     )

@@ -117,7 +117,7 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         action="store_true",
         help="run each seed as two processes over UDP, as `sitl run` does by default, instead of "
         "in one process over the in-memory link (the same truth.csv/controller.csv bytes; "
-        "about 5x the wall time)",
+        "~1.3x the CPU of a hover_bootstrap run here)",
     )
     p.add_argument(
         "--exec",
