@@ -148,6 +148,15 @@ def add_vehicle_parser(subparsers) -> None:
         "(perturbations, sensor/actuator/link faults; see docs/scenarios.md)",
     )
     p.add_argument(
+        "--instance",
+        type=int,
+        metavar="N",
+        help="run as vehicle N of several, with the firmware's conventions: px4 (px4 -i N) "
+        "MAV_SYS_ID N+1, offboard link to UDP 14540+N from local port 14580+N, ground station "
+        "14550 from 18570+N, start 3N m north of home; ardupilot (-I N) TCP 5760+10N, "
+        "SYSID_THISMAV N+1. A second vehicle with the same N fails naming the port",
+    )
+    p.add_argument(
         "--home",
         type=_home,
         default=_home_from_env(),
@@ -213,8 +222,9 @@ def vehicle_command(args: argparse.Namespace) -> int:
     announce(args, config, sys.stderr)
     try:
         result = main_loop(config, progress=args.progress)
-    except OSError as exc:  # e.g. a port in use
-        print(f"sitl vehicle: error: {exc}", file=sys.stderr)
+    except OSError as exc:  # e.g. a port in use (the message names it)
+        what = f"{exc.strerror}: {exc.filename}" if exc.filename else (exc.strerror or exc)
+        print(f"sitl vehicle: error: {what}", file=sys.stderr)
         return EXIT_USAGE
     report(result, sys.stderr)
     return EXIT_OK
@@ -237,6 +247,7 @@ def build_config(args: argparse.Namespace, links: tuple | None = None):
     from harness.scenario import ScenarioError, load_scenario
     from harness.sensors import SensorSuiteConfig
     from harness.vehicle import ARDUPILOT_SITL_LINKS, PX4_SITL_LINKS, VehicleConfig
+    from harness.vehicle_instances import InstanceError
     from link_protocol.signing_keys import read_signing_key
 
     events = ()
@@ -246,6 +257,18 @@ def build_config(args: argparse.Namespace, links: tuple | None = None):
         except ScenarioError as exc:
             raise VehicleSetupError(exc.one_line()) from None
     user_links = tuple(args.mavlink or ())
+    instance = _instance(args)
+    params = {**(instance.params() if instance else {}), **dict(args.param)}
+    if links is None and instance is not None and (args.flavor == "ardupilot" or not user_links):
+        # the instance's own links (PX4: --mavlink replaces them, ArduPilot: adds to them)
+        try:
+            if args.flavor == "ardupilot":
+                own = () if args.no_default_link else instance.open_links()
+                links = (*own, *user_links)
+            else:
+                links = instance.open_links()
+        except InstanceError as exc:
+            raise VehicleSetupError(str(exc)) from None
     if args.flavor == "ardupilot":
         links = links or (() if args.no_default_link else ARDUPILOT_SITL_LINKS) + user_links
     else:
@@ -253,7 +276,9 @@ def build_config(args: argparse.Namespace, links: tuple | None = None):
     try:
         key = read_signing_key(args.signing_key) if args.signing_key else None
         config = VehicleConfig(
-            fdm=FdmConfig(aircraft=args.aircraft, physics_hz=args.physics_hz, **_origin(args)),
+            fdm=FdmConfig(
+                aircraft=args.aircraft, physics_hz=args.physics_hz, **_origin(args, instance)
+            ),
             clock=ClockConfig(
                 mode=ClockMode(args.clock),
                 speed=args.speed,
@@ -271,7 +296,7 @@ def build_config(args: argparse.Namespace, links: tuple | None = None):
             duration_s=args.duration,
             truth_csv=args.truth_csv,
             tlog=args.tlog,
-            params=dict(args.param),
+            params=params,
             plugins=(EventEngine(events, seed=args.seed),),
         )
     except (ValueError, OSError, KeyError) as exc:
@@ -284,12 +309,32 @@ def build_config(args: argparse.Namespace, links: tuple | None = None):
     return config
 
 
-def _origin(args: argparse.Namespace) -> dict[str, float]:
+def _origin(args: argparse.Namespace, instance=None) -> dict[str, float]:
+    """The FdmConfig start point: ``--home`` (or the default one), moved to where
+    ``instance`` starts."""
+    from harness.dynamics.fdm import FdmConfig
+
     home = getattr(args, "home", None)
-    if home is None:
+    if home is None and (instance is None or instance.number == 0):
         return {}
-    lat, lon, alt = home
+    d = FdmConfig()
+    lat, lon, alt = home or (d.origin_lat_deg, d.origin_lon_deg, d.origin_alt_msl_m)
+    if instance is not None:
+        lat, lon = instance.home(lat, lon)
     return {"origin_lat_deg": lat, "origin_lon_deg": lon, "origin_alt_msl_m": alt}
+
+
+def _instance(args: argparse.Namespace):
+    """``--instance N`` as a :class:`~harness.vehicle_instances.Instance`, or None."""
+    from harness.vehicle_instances import Instance, InstanceError
+
+    number = getattr(args, "instance", None)
+    if number is None:
+        return None
+    try:
+        return Instance(number, args.flavor)
+    except InstanceError as exc:
+        raise VehicleSetupError(str(exc)) from None
 
 
 def _camera_plugin(args: argparse.Namespace):
@@ -316,6 +361,11 @@ def announce(args: argparse.Namespace, config, out: TextIO) -> None:
         f"{args.physics_hz:g} Hz, control {args.control_hz:g} Hz, seed {args.seed}",
         file=out,
     )
+    instance = getattr(args, "instance", None)
+    if instance is not None:
+        sysid = int(config.params.get("SYSID_THISMAV" if args.flavor == "ardupilot" else
+                                      "MAV_SYS_ID", instance + 1))  # fmt: skip
+        print(f"sitl vehicle: instance {instance}, MAVLink system id {sysid}", file=out)
     for url in config.links:
         print(f"sitl vehicle: MAVLink on {getattr(url, 'description', url)}", file=out)
 

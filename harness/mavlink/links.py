@@ -72,10 +72,11 @@ class Link:
 
 
 class _UdpLink(Link):
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, reuse_addr: bool = True) -> None:
         self.url = url
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if reuse_addr:  # (off: a second socket cannot bind the port, as PX4's are bound)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         with contextlib.suppress(OSError):
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -193,8 +194,11 @@ class UdpInLink(_UdpLink):
 class UdpOutLink(_UdpLink):
     kind = "udpout"
 
-    def __init__(self, host: str, port: int, url: str = "", bind_port: int = 0) -> None:
-        super().__init__(url or f"udpout://{host}:{port}")
+    def __init__(
+        self, host: str, port: int, url: str = "", bind_port: int = 0, exclusive: bool = False
+    ) -> None:
+        """``bind_port``: the local port (0: any); ``exclusive``: no other socket may share it."""
+        super().__init__(url or f"udpout://{host}:{port}", reuse_addr=not exclusive)
         if host in ("255.255.255.255",) or host.endswith(".255"):
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
         self.sock.bind(("0.0.0.0", bind_port))

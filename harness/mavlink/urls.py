@@ -7,6 +7,8 @@ PX4 SITL's default links and :func:`open_link`.
 
 from __future__ import annotations
 
+import errno
+
 from harness.mavlink.links import (
     Link,
     SerialLink,
@@ -28,7 +30,22 @@ LinkUrlError = UrlError
 
 
 def open_link(url: str | LinkUrl) -> Link:
+    """The link ``url`` describes, opened; an OSError names the URL (and a port in use)."""
     spec = parse_url(url) if isinstance(url, str) else url
+    try:
+        return _open(spec)
+    except OSError as exc:
+        if exc.errno == errno.EADDRINUSE:
+            why = (
+                f"port {spec.port} is in use (another vehicle, e.g. one started with the same "
+                "--instance, or another program has it); pick another port or --instance"
+            )
+        else:
+            why = exc.strerror or str(exc)
+        raise OSError(exc.errno, f"{spec}: {why}") from None
+
+
+def _open(spec: LinkUrl) -> Link:
     if spec.scheme == "udpin":
         return UdpInLink(spec.host, spec.port, spec.text)
     if spec.scheme == "udpout":
