@@ -37,6 +37,9 @@ LEVEL_NAMES = {CHARGE_OK: "ok", CHARGE_LOW: "low", CHARGE_CRITICAL: "critical",
 #: defaults of the monitor's parameters for a table without them (a bare server in a test)
 _DEFAULTS = {spec.name: spec.default for spec in (*COMMON_SPECS, *ARDUPILOT_SPECS)}
 _PX4_CELLS = 4
+#: how often the monitor re-evaluates its warning level [s of sim time] (PX4 publishes
+#: battery_status at 10 Hz); a set charge or a failure is evaluated on the next update
+LEVEL_PERIOD_S = 0.1
 _FULL_CELL_V = 4.2
 
 
@@ -61,6 +64,7 @@ class BatteryModel:
         self._failed = False
         self._armed = False
         self._pending: dict[int, float] = {}  # ArduPilot: level -> since when it holds [s]
+        self._next_level_s = 0.0  # the monitor evaluates at LEVEL_PERIOD_S (and on a change)
 
     def _p(self, name: str) -> float:
         params = self.params
@@ -73,8 +77,8 @@ class BatteryModel:
         dt = 0.0 if self._last_t is None else max(0.0, now_s - self._last_t)
         self._last_t = now_s
         if armed:
-            m = motor_cmd_norm
-            mean = float(m[0] + m[1] + m[2] + m[3]) * 0.25
+            m = motor_cmd_norm.tolist() if hasattr(motor_cmd_norm, "tolist") else motor_cmd_norm
+            mean = (m[0] + m[1] + m[2] + m[3]) * 0.25
             self.current_a = 0.5 + 30.0 * mean**1.5
         else:
             self.current_a = 0.3
@@ -82,7 +86,10 @@ class BatteryModel:
         if armed != self._armed:
             self._armed = armed
             self._pending.clear()
-        self._update_level(now_s)
+            self._next_level_s = now_s
+        if now_s >= self._next_level_s - 1e-9:
+            self._next_level_s = now_s + LEVEL_PERIOD_S
+            self._update_level(now_s)
 
     @property
     def capacity_mah(self) -> float:
@@ -115,11 +122,13 @@ class BatteryModel:
         fraction = min(max(float(fraction), 0.0), 1.0)
         self.consumed_mah = (1.0 - fraction) * self.capacity_mah
         self._floor = 0.0
+        self._next_level_s = 0.0  # re-evaluated on the next update
 
     def fail(self, failed: bool) -> None:
         """MAV_CMD_INJECT_FAILURE battery off (True) / ok (False): the monitor reads an empty
         pack (remaining 0 %, the cells at their empty voltage); the motors keep their power."""
         self._failed = bool(failed)
+        self._next_level_s = 0.0
 
     # -- the monitor -------------------------------------------------------------------------
     def _update_level(self, now_s: float) -> None:
