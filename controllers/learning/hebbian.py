@@ -39,14 +39,21 @@ class ExploratoryHebbian:
     """EH learner state: exploration noise, low-pass filters, ring buffer, modulator history."""
 
     def __init__(
-        self, config: HebbianConfig, n_units: int, n_outputs: int, rng: np.random.Generator
+        self,
+        config: HebbianConfig,
+        n_units: int,
+        n_outputs: int,
+        rng: np.random.Generator,
+        capacity: int | None = None,
     ) -> None:
         self.config = config
         self.rng = rng
         self.n_units = n_units
         self.n_outputs = n_outputs
         self.lags = config.lags
-        self._len = max(self.lags) + 1
+        self._len = max(max(self.lags) + 1, capacity or 0)
+        """Ring buffer length: the largest lag + 1, or ``capacity`` steps (room for a delay
+        that :meth:`set_config` may lengthen later)."""
         self._min_lag = min(self.lags)
         self._r = np.zeros((self._len, n_units))
         self._y = np.zeros((self._len, n_outputs))
@@ -62,16 +69,36 @@ class ExploratoryHebbian:
         self._zeros = np.zeros(n_outputs)
         self._nu: np.ndarray | None = self._zeros
         self._nu_scalar = 0.0
-        self._simple = (
-            len(self.lags) == 1 and config.anneal_steps is None and config.weight_norm_bound is None
-        )
+        self._noisy = False
         # Y = 1: python floats instead of numpy calls on 1-element arrays, bit for bit the same
         # numbers as the vectorised path (tests/test_hebbian.py compares them)
         self._scalar = n_outputs == 1
-        self._scalar_learn = (
-            n_outputs == 1 and len(self.lags) == 1 and config.weight_norm_bound is None
-        )
+        self._set_paths()
         self._last = (0.0, 0)
+
+    def _set_paths(self) -> None:
+        c = self.config
+        self._simple = (
+            len(self.lags) == 1 and c.anneal_steps is None and c.weight_norm_bound is None
+        )
+        self._scalar_learn = (
+            self.n_outputs == 1 and len(self.lags) == 1 and c.weight_norm_bound is None
+        )
+
+    def set_config(self, config: HebbianConfig) -> None:
+        """Learn from now on with ``config``'s delay and eligibility lags (the delay found
+        online, :mod:`.online_delay`); the buffered past steps stay, so the new lags read the
+        same history. The ring buffer must already hold the longest new lag."""
+        lags = config.lags
+        if max(lags) >= self._len:
+            raise ValueError(
+                f"lag {max(lags)} does not fit the trace of {self._len} steps (build the learner "
+                f"with capacity >= {max(lags) + 1})"
+            )
+        self.config = config
+        self.lags = lags
+        self._min_lag = min(lags)
+        self._set_paths()
 
     def explore(
         self, y: np.ndarray, r: np.ndarray, noise: bool = True, sigma_scale: float = 1.0
@@ -113,9 +140,11 @@ class ExploratoryHebbian:
             nu = self.rng.normal(c.exploration_mu, c.exploration_sigma * sigma_scale)
             self._nu = None  # the array is built only if last_noise is read
             self._nu_scalar = nu
+            self._noisy = True
             yn = y + nu
         else:
             self._nu = self._zeros
+            self._noisy = False
             yn = y
         yb = c.alpha * float(self.ybar[0]) + (1.0 - c.alpha) * yn
         self.ybar[0] = yb
@@ -232,6 +261,10 @@ class ExploratoryHebbian:
             else:  # as the vectorised path computes it
                 self._dw_norm = float(np.linalg.norm(coef * self._r[j]))
         return self._dw_norm
+
+    def last_noise_scalar(self) -> float | None:
+        """The noise of the last :meth:`explore_scalar`, ``None`` if it added none."""
+        return self._nu_scalar if self._noisy else None
 
     @property
     def last_noise(self) -> np.ndarray:

@@ -44,8 +44,12 @@ class SensorimotorPrimitive:
         config: PrimitiveConfig,
         rng: np.random.Generator,
         reservoir: Reservoir | None = None,
+        trace_steps: int | None = None,
     ) -> None:
         self.config = config
+        self._trace_steps = trace_steps
+        """The learner's ring buffer length (None: the configured lags' own): room for a delay
+        :meth:`set_delay` may lengthen."""
         res_rng, eh_rng = rng.spawn(2)
         self.reservoir = (
             reservoir if reservoir is not None else Reservoir(config.reservoir, res_rng)
@@ -66,12 +70,17 @@ class SensorimotorPrimitive:
         self.step_count = 0
         self.frozen = False
         """If True: no learning and no exploration whatever the schedule says (fly a primitive)."""
+        self.adaptation: tuple[float, float] | None = None
+        """(eta, sigma_scale) that override the schedule and ``frozen`` while set: learning
+        re-enabled after the bootstrap (``fly smp --relearn``), e.g. when the payload changes."""
         self.last_readout = np.zeros(rc.n_outputs)
         """Clean readout y of the last step."""
         self.last_command = self._offset.copy()
 
     @property
     def phase(self) -> LearningPhase:
+        if self.adaptation is not None:
+            return LearningPhase.LEARNING
         return LearningPhase.TESTING if self.frozen else self.schedule.phase(self.step_count)
 
     @property
@@ -82,8 +91,11 @@ class SensorimotorPrimitive:
         """One control tick. ``reward`` P_t is computed from the same observation as ``inputs``;
         it credits the action sent T ticks ago. Returns the command (a new array)."""
         t = self.step_count
-        eta = 0.0 if self.frozen else self.schedule.eta(t)
-        sigma_scale = 0.0 if self.frozen else self.schedule.exploration_scale(t)
+        if self.adaptation is not None:
+            eta, sigma_scale = self.adaptation
+        else:
+            eta = 0.0 if self.frozen else self.schedule.eta(t)
+            sigma_scale = 0.0 if self.frozen else self.schedule.exploration_scale(t)
         res = self.reservoir
         if reward is not None:
             self.learner.learn(reward, res.W_readout, eta)
@@ -143,7 +155,18 @@ class SensorimotorPrimitive:
         """EH over what the readout reads: r (N), or [r; u; 1] with the direct readout."""
         rc = self.config.reservoir
         n = rc.n_units + (rc.n_inputs + 1 if rc.direct_readout else 0)
-        return ExploratoryHebbian(self.config.hebbian, n, rc.n_outputs, rng)
+        return ExploratoryHebbian(
+            self.config.hebbian, n, rc.n_outputs, rng, capacity=self._trace_steps
+        )
+
+    def set_delay(self, delay_steps: int, eligibility_lags: tuple[int, ...] | None) -> None:
+        """Credit the actions of ``delay_steps`` (and ``eligibility_lags``) ago from now on: the
+        delay found online. The saved configuration carries the latest delay."""
+        hebbian = replace(
+            self.config.hebbian, delay_steps=delay_steps, eligibility_lags=eligibility_lags
+        )
+        self.learner.set_config(hebbian)
+        self.config = replace(self.config, hebbian=hebbian)
 
     # -- persistence ------------------------------------------------------------------------------
 
@@ -156,7 +179,11 @@ class SensorimotorPrimitive:
 
     @classmethod
     def load(
-        cls, path: str | os.PathLike[str], rng: np.random.Generator, frozen: bool = True
+        cls,
+        path: str | os.PathLike[str],
+        rng: np.random.Generator,
+        frozen: bool = True,
+        trace_steps: int | None = None,
     ) -> SensorimotorPrimitive:
         """Load a saved primitive; ``frozen=True`` (default) flies it without learning."""
         meta = read_metadata(path)
@@ -165,7 +192,7 @@ class SensorimotorPrimitive:
         config = from_dict(PrimitiveConfig, meta["primitive"])  # type: ignore[arg-type]
         res_rng, _ = rng.spawn(2)
         reservoir = Reservoir.load(path, res_rng)
-        prim = cls(config, rng, reservoir=reservoir)
+        prim = cls(config, rng, reservoir=reservoir, trace_steps=trace_steps)
         prim.frozen = frozen
         return prim
 
