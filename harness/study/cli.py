@@ -110,7 +110,8 @@ def configure_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument(
         "--no-pin-cpus",
         action="store_true",
-        help="do not pin each local worker (its run's vehicle and controller) to one CPU",
+        help="with --two-process: do not pin each local worker (its run's vehicle and "
+        "controller) to one CPU (in-process runs are not pinned: they have no hand-offs)",
     )
     p.add_argument(
         "--two-process",
@@ -288,7 +289,8 @@ def run_sweep(
     else:
         n = min(workers or os.cpu_count() or 1, len(seeds))
         args = run_args(lockstep_spin_for(n) if auto else lockstep_spin_wall_s)
-        pins = pin_cpus_for(n) if pin_cpus else None
+        # pinning keeps a two-process run's hand-offs on one CPU; an in-process run has none
+        pins = pin_cpus_for(n) if pin_cpus and not in_process else None
         pool: dict[str, Any] = {}
         if pins:
             cpu_queue = multiprocessing.Queue()
