@@ -15,6 +15,7 @@ from pathlib import Path
 from . import PolicyEntry, register
 from .smp_config import SmpConfig
 from .smp_policy import SmpPolicy
+from .smp_relearn import parse_window
 
 #: the numeric reservoir flags: (SmpConfig field, metavar, help); ``--scaling`` is the other
 _RESERVOIR_NUMBER_FLAGS = (
@@ -63,6 +64,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=str(d.delay_steps),
         metavar="T|auto",
         help="reward delay T in control steps, or 'auto' to bump and estimate it",
+    )
+    g.add_argument(
+        "--online-delay",
+        action="store_true",
+        help="keep estimating T in flight (exploration noise x vertical acceleration, sliding "
+        "cross-correlation) and learn with the latest T; the bump or --delay gives the first",
+    )
+    g.add_argument(
+        "--online-delay-window-s",
+        type=float,
+        default=d.online_delay_window_s,
+        metavar="S",
+        help="sliding window of the online delay estimate [s] (default: %(default)s)",
     )
     g.add_argument("--washout-steps", type=int, default=d.washout_steps)
     g.add_argument(
@@ -153,6 +167,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "(repeatable; the in-controller variant of the controller_pause event)",
     )
     g.add_argument(
+        "--relearn",
+        action="append",
+        default=[],
+        metavar="T_S[:DUR_S]",
+        help="re-enable learning at T_S sim seconds (for DUR_S, default: to the end), after the "
+        "bootstrap or on a --load'ed primitive, with the eta annealing restarted (repeatable)",
+    )
+    g.add_argument(
+        "--relearn-eta",
+        type=float,
+        default=None,
+        metavar="E",
+        help="eta_0 while relearning (default: the primitive's eta_0)",
+    )
+    g.add_argument(
+        "--relearn-sigma",
+        type=float,
+        default=None,
+        metavar="S",
+        help="exploration sigma while relearning (default: the primitive's sigma)",
+    )
+    g.add_argument(
         "--states",
         default=None,
         metavar="FILE.npz",
@@ -188,6 +224,10 @@ def build(args: argparse.Namespace) -> SmpPolicy:
     scales = tuple(float(x) for x in str(args.input_scales).split(","))
     if len(scales) != 3 or min(scales) <= 0:
         raise SystemExit("fly smp: --input-scales: expected three positive numbers P,V,A")
+    try:
+        relearn = tuple(parse_window(item) for item in args.relearn)
+    except ValueError as exc:
+        raise SystemExit(f"fly smp: {exc}") from None
     log = getattr(args, "log", None)
     states = args.states
     save = args.save
@@ -218,6 +258,11 @@ def build(args: argparse.Namespace) -> SmpPolicy:
             lateral_sigma=args.lateral_sigma,
             lateral_eta=args.lateral_eta,
             halts=_halts(args.halt),
+            relearn=relearn,
+            online_delay=args.online_delay,
+            online_delay_window_s=args.online_delay_window_s,
+            relearn_eta=args.relearn_eta,
+            relearn_sigma=args.relearn_sigma,
             states_path=states,
             thrust_max=getattr(args, "max_thrust", 1.0),
             load_path=args.load,

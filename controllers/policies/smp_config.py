@@ -11,6 +11,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ..learning.config import HebbianConfig, ReservoirConfig
+from ..learning.online_delay import OnlineDelayConfig
+from .smp_relearn import check_windows
 
 
 def eligibility_lags(delay_steps: int, window: int) -> tuple[int, ...] | None:
@@ -104,6 +106,21 @@ class SmpConfig:
     halts: tuple[tuple[float, float], ...] = ()
     """(t_s, duration_s) windows in which the controller is "halted": the primitive does not
     step and the last command is held (the paper's test perturbation), then it resumes."""
+    relearn: tuple[tuple[float, float], ...] = ()
+    """(t_s, duration_s) windows (duration ``inf``: to the end of the flight) in which learning
+    is re-enabled after the bootstrap, or on a loaded primitive (:mod:`.smp_relearn`): fly's own
+    schedule, since a companion computer does not see what changed or when."""
+    relearn_eta: float | None = None
+    """eta_0 in a relearning window (annealing restarted at its start); ``None``: the
+    bootstrap's eta_0."""
+    relearn_sigma: float | None = None
+    """Exploration sigma in a relearning window; ``None``: ``sigma``."""
+    online_delay: bool = False
+    """Keep estimating T in flight from the exploration noise and the vertical acceleration
+    (:mod:`controllers.learning.online_delay`, a sliding-window cross-correlation) and credit
+    the EH update with the latest T; the bump (or ``delay_steps``) gives the first T."""
+    online_delay_window_s: float = 20.0
+    """The online estimate's sliding window (time constant, seconds of exploring)."""
     states_path: str | None = None
     """Write the reservoir states r (learning: every ``states_every`` steps; testing: every
     step) and the phase per row to this ``.npz`` at ``close()`` (paper Fig. 4)."""
@@ -135,6 +152,12 @@ class SmpConfig:
         # the reservoir's and the learner's own checks, so a bad value fails before any flight
         ReservoirConfig(n_units=self.n_units, **self.reservoir_options())
         HebbianConfig(weight_norm_bound=self.weight_norm_bound)
+        check_windows(self.relearn)
+        OnlineDelayConfig(window_s=self.online_delay_window_s)
+        for name in ("relearn_eta", "relearn_sigma"):
+            value = getattr(self, name)
+            if value is not None and not value >= 0.0:
+                raise ValueError(f"{name} must be >= 0, got {value!r}")
 
     def reservoir_options(self) -> dict[str, object]:
         """The :class:`ReservoirConfig` fields this configuration sets (both primitives)."""

@@ -10,8 +10,11 @@ position hold (the paper: "the other controls are ... driven by e.g. a PID contr
 ``lateral = "smp"`` learns roll/pitch with a second primitive instead.
 
 A learned primitive is saved at ``close()`` (``--save``) and can be flown later without learning
-(``--load``: frozen, washout only). Options: :mod:`controllers.policies.smp_config`; the
-command line: :mod:`controllers.policies.smp_cli`.
+(``--load``: frozen, washout only). ``--relearn`` re-enables learning in windows after the
+bootstrap (:mod:`.smp_relearn`); ``--online-delay`` keeps estimating T in flight from the
+exploration noise (:mod:`controllers.learning.online_delay`) and learns with the latest T.
+Options: :mod:`controllers.policies.smp_config`; the command line:
+:mod:`controllers.policies.smp_cli`.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numpy as np
 
 from ..learning.config import HebbianConfig, PrimitiveConfig, ReservoirConfig, ScheduleConfig
 from ..learning.delay import DelayEstimate, bump_sequence, estimate_delay
+from ..learning.online_delay import OnlineDelayConfig, OnlineDelayEstimator
 from ..learning.primitive import SensorimotorPrimitive, hover_config
 from ..learning.reservoir import Reservoir
 from ..learning.rewards import hover_reward
@@ -33,6 +37,7 @@ from ..learning.schedule import LearningPhase
 from .base import REFERENCE_THRUST, AttitudeThrust, ThrustModel
 from .pid import PidConfig, PidPolicy
 from .smp_config import LATERAL_ETA_AT_100, SmpConfig, _eta, eligibility_lags
+from .smp_relearn import Relearning
 
 _PHASE_CODE = {
     LearningPhase.WASHOUT: 0.0,
@@ -53,6 +58,9 @@ class SmpPolicy:
 
     def __init__(self, config: SmpConfig | None = None) -> None:
         self.cfg = config or SmpConfig()
+        if self.cfg.online_delay:  # the estimate's own columns (the default log stays as it was)
+            self.signal_names = (*SmpPolicy.signal_names, "delay_online_corr")
+        self.online_delay: OnlineDelayEstimator | None = None
         self.lateral = PidPolicy(PidConfig(alt_sp_m=self.cfg.alt_sp_m))
         self.thrust_model = REFERENCE_THRUST
         self.primitive: SensorimotorPrimitive | None = None
@@ -70,6 +78,7 @@ class SmpPolicy:
         self._next_status_s = STATUS_EVERY_S
         self._status_reward, self._status_steps = 0.0, 0
         self._reservoir: Reservoir | None = None  # drawn before the flight (bump: see _setup)
+        self._relearning: Relearning | None = None  # built with the primitive (its eta, sigma)
         self._setup()
 
     def _setup(self) -> None:
@@ -78,7 +87,9 @@ class SmpPolicy:
         if c.lateral == "smp":
             self._make_lateral()
         if c.load_path is not None:
-            self.primitive = SensorimotorPrimitive.load(c.load_path, self._prim_rng, frozen=True)
+            self.primitive = SensorimotorPrimitive.load(
+                c.load_path, self._prim_rng, frozen=True, trace_steps=self._trace_steps()
+            )
             if c.direct_readout and not self.primitive.reservoir.config.direct_readout:
                 # a loaded primitive flies as saved: the flag would be silently ignored
                 raise ValueError(
@@ -87,6 +98,7 @@ class SmpPolicy:
                     "sitl refine --subspace ...,in_alt,in_vel"
                 )
             self.delay_steps = self.primitive.config.hebbian.delay_steps
+            self._start_online_delay()
         elif c.delay_steps is None:
             self._bump = bump_sequence(
                 c.bump_steps, self._bump_rng, base=c.thrust_offset + c.bump_base_delta,
@@ -155,9 +167,36 @@ class SmpPolicy:
 
     def _make_primitive(self, delay_steps: int, learning_s: float | None = None) -> None:
         cfg = self._primitive_config(delay_steps, learning_s)
-        self.primitive = SensorimotorPrimitive(cfg, self._prim_rng, reservoir=self._reservoir)
+        self.primitive = SensorimotorPrimitive(
+            cfg, self._prim_rng, reservoir=self._reservoir, trace_steps=self._trace_steps()
+        )
         self._reservoir = None
         self.delay_steps = delay_steps
+        self._start_online_delay()
+
+    def _trace_steps(self) -> int | None:
+        """Room in the EH trace for any delay the online estimate may find (None: off)."""
+        return OnlineDelayConfig().max_lag + 1 if self.cfg.online_delay else None
+
+    def _start_online_delay(self) -> None:
+        if self.cfg.online_delay:
+            cfg = OnlineDelayConfig(
+                window_s=self.cfg.online_delay_window_s,
+                control_hz=ScheduleConfig().control_hz,
+            )
+            self.online_delay = OnlineDelayEstimator(cfg, min(self.delay_steps, cfg.max_lag))
+
+    def _track_delay(self, prim: SensorimotorPrimitive, accel_up_mps2: float, t_s: float) -> float:
+        """Feed the online estimate this step's response and noise; adopt a new T. Returns the
+        correlation at the current T (NaN before the first reading)."""
+        est = self.online_delay
+        assert est is not None
+        nu = prim.learner.last_noise_scalar()
+        if est.push(accel_up_mps2, 0.0 if nu is None else nu, nu is not None):
+            self.delay_steps = est.lag
+            prim.set_delay(est.lag, eligibility_lags(est.lag, self.cfg.eligibility_window))
+            _say(f"[t={t_s:.1f} s] online delay estimate {est.profile()}")
+        return est.peak
 
     def _make_lateral(self) -> None:
         c = self.cfg
@@ -201,6 +240,18 @@ class SmpPolicy:
         if float(est.agl_m) < 0.3:  # on the ground: level (no learning signal there anyway)
             roll = pitch = 0.0
         return AttitudeThrust(float(roll), float(pitch), att.yaw_rad, att.thrust_norm)
+
+    def _relearn(self, prim: SensorimotorPrimitive, t_s: float) -> None:
+        """Open or close a ``--relearn`` window (eta and sigma default to the primitive's own)."""
+        if self._relearning is None:
+            c, h = self.cfg, prim.config.hebbian
+            sigma = h.exploration_sigma if c.relearn_sigma is None else c.relearn_sigma
+            self._relearning = Relearning(
+                c.relearn, eta=h.eta if c.relearn_eta is None else c.relearn_eta,
+                sigma_scale=sigma / h.exploration_sigma if h.exploration_sigma > 0 else 0.0,
+                ramp_s=c.exploration_ramp_s,
+            )  # fmt: skip
+        self._relearning.apply(prim, t_s)
 
     def set_thrust_model(self, model: ThrustModel) -> None:
         """The learner keeps thinking in our F450's thrust (its priors, the bump, exploration
@@ -254,11 +305,14 @@ class SmpPolicy:
                     y, phase, mod, w = thrust - self.cfg.thrust_offset, BUMP_CODE, 0.0, 0.0
         if self.primitive is not None:
             prim = self.primitive
+            if self.cfg.relearn:
+                self._relearn(prim, t_s)
             phase = _PHASE_CODE[prim.phase]  # the phase this step runs in
             thrust = float(prim.step(np.array([p, v, a]), reward)[0])
             y = float(prim.last_readout[0])
             mod = float(prim.learner.modulator[0])
             w = _norm(prim.W_out)
+            corr = math.nan if self.online_delay is None else self._track_delay(prim, a, t_s)
         if phase != self._last_phase:
             if phase in _PHASE_NAMES:
                 _say(f"[t={t_s:.1f} s] {_PHASE_NAMES[phase]}: |W_out| = {w:.4f}, height {p:.2f} m")
@@ -277,6 +331,8 @@ class SmpPolicy:
             "reward": reward, "modulator": mod, "w_out_norm": w,
             "delay_steps": float(self.delay_steps), "halted": 0.0,
         }  # fmt: skip
+        if self.cfg.online_delay:
+            signals["delay_online_corr"] = corr if self.primitive is not None else math.nan
         if self.cfg.states_path and self.primitive is not None:
             k = self._n_steps
             if phase == _PHASE_CODE[LearningPhase.TESTING] or k % self.cfg.states_every == 0:
