@@ -187,6 +187,14 @@ class _Parser:
             )
         self.i += 1
         params = self._params(spec)
+        missing = [n for n, p in spec.params.items() if p.default is None and n not in params]
+        if missing:
+            raise CriterionSyntaxError(
+                f"{spec.name} needs " + ", ".join(f"{n}=..." for n in missing)
+                + f" (column {name_tok.col}), e.g. {spec.name}("
+                + ", ".join(f"{n}=events[0].start" for n in missing) + ")",
+                name_tok.col,
+            )  # fmt: skip
         window = self._window() if self.tok.text == "over" else None
         op = threshold = None
         if self.tok.kind == "op":

@@ -33,6 +33,7 @@ from harness.scenario.csv_columns import (
     _split_table,
     read_csv_columns,
 )
+from harness.scenario.recovery import recovery_time
 from harness.scenario.run_data import MissingData, RunData, SetpointSchedule
 
 #: re-exported: every name this module had before the split (the runner and tests import them)
@@ -351,12 +352,54 @@ def _settling(data: RunData, window: tuple[float, float], band_m: float, axis: s
     return settling_time(t[m], _axis_error(data, axis)[m], band_m)
 
 
+def _baseline_rmse(data: RunData, start_s: float, end_s: float, axis: str) -> float:
+    _, m = _windowed(data, (start_s, end_s))
+    base = rmse(_axis_error(data, axis)[m])
+    if not base > 0.0:
+        raise MissingData(f"no baseline RMSE over [{start_s:g}, {end_s:g}] s")
+    return base
+
+
+def _rmse_ratio(data: RunData, window: tuple[float, float], baseline_start: float,
+                baseline_end: float, axis: str) -> float:  # fmt: skip
+    base = _baseline_rmse(data, baseline_start, baseline_end, axis)
+    return _rmse_axis(axis)(data, window) / base
+
+
+def _rmse_recovery(
+    data: RunData, window: tuple[float, float], baseline_start: float, baseline_end: float,
+    ratio: float, span_s: float, axis: str,
+) -> float:  # fmt: skip
+    limit = ratio * _baseline_rmse(data, baseline_start, baseline_end, axis)
+    t, m = _windowed(data, window)
+    return recovery_time(t[m], _axis_error(data, axis)[m], span_s, limit)
+
+
+def _delay_settling(
+    data: RunData, window: tuple[float, float], low_steps: float, high_steps: float
+) -> float:
+    """From the window start until the controller's ``delay_steps`` (fly smp's T) is within
+    [low_steps, high_steps] and stays there to the window end."""
+    log = data.controller
+    if not log or "delay_steps" not in log or log["delay_steps"].dtype.kind != "f":
+        raise MissingData("controller log has no delay_steps column (fly smp)")
+    t = next((log[n] for n in ("t_s", "time_s") if n in log), None)
+    if t is None or t.dtype.kind != "f":
+        raise MissingData("controller log has no time column")
+    m = window_mask(t, window)
+    value = log["delay_steps"][m]
+    outside = ~((value >= low_steps) & (value <= high_steps))  # NaN (no estimate yet): outside
+    return settling_time(t[m], outside.astype(float), 0.5)
+
+
 def _overshoot(data: RunData, window: tuple[float, float], axis: str) -> float:
     _, m = _windowed(data, window)
     return overshoot(_axis_error(data, axis)[m])
 
 
 _AXIS = MetricParam("choice", "alt", choices=AXES)
+#: a required time expression (``events[1].start``), resolved when the scenario loads
+_TIME = MetricParam("time", None)
 #: a point: north/east as truth.csv's, alt as the scenario's alt_reference (nan: ignore height)
 _POINT = {
     "north_m": MetricParam("float", 0.0),
@@ -431,6 +474,41 @@ METRICS: dict[str, MetricSpec] = {
             "from window start until |error| stays within band_m to the window end",
             _settling,
             {"band_m": MetricParam("float", 0.05, min=0.0), "axis": _AXIS},
+        ),
+        MetricSpec(
+            "rmse_ratio",
+            "float",
+            "1",
+            "RMS error over the window / RMS error over [baseline_start, baseline_end]",
+            _rmse_ratio,
+            {"baseline_start": _TIME, "baseline_end": _TIME, "axis": _AXIS},
+        ),
+        MetricSpec(
+            "rmse_recovery_time_s",
+            "float",
+            "s",
+            "from window start to the first span_s stretch with RMS error <= ratio x that of "
+            "[baseline_start, baseline_end]",
+            _rmse_recovery,
+            {
+                "baseline_start": _TIME,
+                "baseline_end": _TIME,
+                "ratio": MetricParam("float", 1.5, min=0.0),
+                "span_s": MetricParam("float", 20.0, min=0.0),
+                "axis": _AXIS,
+            },
+        ),
+        MetricSpec(
+            "delay_settling_time_s",
+            "float",
+            "s",
+            "from window start until fly smp's delay estimate (controller log delay_steps) is "
+            "within [low_steps, high_steps] to the window end",
+            _delay_settling,
+            {
+                "low_steps": MetricParam("float", 1.0, min=0.0),
+                "high_steps": MetricParam("float", 10.0, min=0.0),
+            },
         ),
         MetricSpec(
             "overshoot_m",
