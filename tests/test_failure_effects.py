@@ -321,3 +321,22 @@ def test_failure_event_from_the_timeline_is_seeded_and_ends_with_ok(tmp_path):
     assert f.mark_time("gps cut:start") == f.mark_time("inject:gps:off") == pytest.approx(10.0)
     assert f.mark_time("inject:gps:ok") == pytest.approx(18.0, abs=0.03)
     assert f.mark_time("estimate:xy_invalid") == pytest.approx(15.0, abs=0.03)
+
+
+@pytest.mark.parametrize(
+    ("params", "key", "text"),
+    [
+        ('unit = "battery", failure = "stuck"', "events[0].params.failure",
+         "unit 'battery' cannot fail 'stuck' here; it has off"),
+        ('unit = "gps", instance = 2', "events[0].params.instance", "a gps has one instance"),
+        ('unit = "airspeed"', "events[0].params.unit", "expected one of 'gyro'"),
+    ],
+)  # fmt: skip
+def test_a_failure_the_vehicle_does_not_have_is_refused_naming_file_line_key(params, key, text):
+    from harness.scenario import ScenarioError
+
+    events = f'[[events]]\nt_s = 1.0\ntype = "failure"\nparams = {{ {params} }}\n'
+    with pytest.raises(ScenarioError) as exc:
+        loads_scenario(HEADER.format(d=10) + events, file="s.toml")
+    msg = exc.value.one_line()
+    assert f"s.toml:9: {key}" in msg and text in msg, msg
