@@ -82,6 +82,24 @@ def test_one_noisy_reading_does_not_flip_the_estimate() -> None:
     assert est.changes == [] and est.lag == 2
 
 
+def test_a_response_spread_evenly_over_two_lags_does_not_make_them_take_turns() -> None:
+    """The motor lag spreads the response over two steps (at 30 ms of latency, lags 3 and 4
+    correlate alike): the estimate keeps the T it has instead of flipping between them."""
+    rng = np.random.default_rng(6)
+    nu = rng.normal(0.0, 0.03, 36 * 300)
+    a = np.zeros_like(nu)
+    a[3:] += 22.0 * nu[:-3]
+    a[4:] += 22.0 * nu[:-4]
+    a += rng.normal(0.0, 1.5, len(nu))
+    for start in (3, 4):
+        est = OnlineDelayEstimator(OnlineDelayConfig(), initial_lag=start)
+        _run(est, nu, a)
+        assert est.changes == [] and est.lag == start
+    est = OnlineDelayEstimator(OnlineDelayConfig(), initial_lag=1)
+    _run(est, nu, a)
+    assert est.lag in (3, 4) and len(est.changes) == 1
+
+
 @pytest.mark.parametrize(
     "kwargs", [{"window_s": 0.0}, {"window_s": float("inf")}, {"max_lag": 0}, {"confirm": 0}]
 )

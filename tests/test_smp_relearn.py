@@ -75,13 +75,14 @@ until_s = 40.0
 type = "link_fault"
 params = { latency_s = 0.09, direction = "to_vehicle" }
 """
-    _, log = _fly(tmp_path, "online90", 40.0, 60.0, "--online-delay", events=latency)
+    flags = "--online-delay --thrust-offset 0.62"  # floats on the ground-effect cushion
+    _, log = _fly(tmp_path, "online90", 40.0, 60.0, flags, events=latency)
     delay = log["delay_steps"][np.isfinite(log["delay_steps"])]
     assert delay[0] == 1.0 and 5.0 <= delay[-1] <= 6.0
     assert np.nanmax(log["delay_online_corr"]) > 0.1
     ctl = (tmp_path / "online90" / "controller.log").read_text()
     assert "online delay estimate T = " in ctl
-    _, still = _fly(tmp_path, "online0", 40.0, 60.0, "--online-delay")
+    _, still = _fly(tmp_path, "online0", 40.0, 60.0, flags)
     assert set(still["delay_steps"][still["t_s"] > 1.0]) <= {1.0, 2.0}
     assert np.any(still["delay_online_corr"] > 0.1)  # it did read a significant peak
     # without the option the log keeps its columns (the default job's bytes)

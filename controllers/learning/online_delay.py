@@ -12,9 +12,11 @@ Sliding window: exponentially weighted sums with forgetting factor lambda = 1 - 
 steps (an effective sample size of (1 + lambda) / (1 - lambda)), updated in O(max_lag) per
 step. Every ``every`` steps the estimate is read: the lag of the largest (signed) correlation,
 as the bump's rule, adopted when that peak is significant (the bump's z / sqrt(n) test on the
-effective sample size) and has been the argmax for ``confirm`` readings in a row, so one noisy
-reading does not flip T. Steps without exploration (washout, test, the end of a ramp) add
-nothing: the window holds what the last excitation showed.
+effective sample size), beats the correlation at the current T by sqrt(2) times that margin
+(the noise of a difference), and has been the argmax for ``confirm`` readings in a row, so
+neither one noisy reading nor a near tie between two lags flips T. Steps without exploration
+(washout, test, the end of a ramp) add nothing: the window holds what the last excitation
+showed.
 """
 
 from __future__ import annotations
@@ -124,7 +126,12 @@ class OnlineDelayEstimator:
             return False
         best = int(np.nanargmax(corr)) + 1
         peak = float(corr[best - 1])
-        if not peak > c.z / math.sqrt(self.effective_samples):
+        chance = c.z / math.sqrt(self.effective_samples)
+        current = float(corr[self.lag - 1]) if np.isfinite(corr[self.lag - 1]) else -math.inf
+        # a new T must stand out of chance, and beat the current T by as much, for a difference
+        # (of two about independent estimates: sqrt(2) x the noise of one): two lags of a
+        # flat-topped response (the motor lag spreads it over two steps) do not take turns
+        if not peak > chance or (best != self.lag and not peak - current > math.sqrt(2) * chance):
             self._wins = 0
             return False
         if best == self.lag:
