@@ -161,15 +161,21 @@ def _one(index: int):
     return get
 
 
-class LightMessage:
+class LightMessage(tuple):
     """A decoded frame as our own code reads it: the fields as attributes and the accessors
     ``get_type``, ``get_msgId``, ``get_srcSystem``, ``get_srcComponent`` — not the rest of a
     pymavlink message (``_msgbuf``, ``_header``, ``to_dict`` ...), whose construction was most of
     the decoding cost. Only for the ids a :class:`DatagramParser` is asked to decode ``light``.
+
+    Why a tuple: the message *is* the unpacked payload tuple plus the two source ids, made in
+    one C call; each id's subclass reads its fields through properties on it (a dict of the
+    fields per message cost ~10x more to build than the few fields a consumer reads).
     """
 
+    __slots__ = ()
     _msgname = ""
     _msg_id = -1
+    _names: tuple[str, ...] = ()
 
     def get_type(self) -> str:
         return self._msgname
@@ -177,14 +183,26 @@ class LightMessage:
     def get_msgId(self) -> int:  # noqa: N802 - pymavlink's name
         return self._msg_id
 
-    def get_srcSystem(self) -> int:  # noqa: N802 - pymavlink's name
-        return self._src_system
-
-    def get_srcComponent(self) -> int:  # noqa: N802 - pymavlink's name
-        return self._src_component
-
     def __repr__(self) -> str:
-        return f"{self._msgname} {vars(self)}"
+        return f"{self._msgname} {dict((n, getattr(self, n)) for n in self._names)}"
+
+
+def _light_class(cls, names, starts, orders, lengths, strings: set[str], n_values: int) -> type:
+    """The :class:`LightMessage` subclass of one message class: a property per field over the
+    flat unpacked tuple (arrays as lists, char[N] without the NUL padding), the source ids
+    after the fields."""
+    attrs: dict = {"__slots__": (), "_msgname": cls.msgname, "_msg_id": cls.id, "_names": names}
+    for name, o in zip(names, orders, strict=True):
+        start, length = starts[o], lengths[o]
+        if name in strings:
+            attrs[name] = property(lambda self, k=start: self[k].rstrip(b"\x00"))
+        elif length != 1:
+            attrs[name] = property(lambda self, a=start, b=start + length: list(self[a:b]))
+        else:
+            attrs[name] = property(itemgetter(start))
+    attrs["get_srcSystem"] = lambda self, k=n_values: self[k]
+    attrs["get_srcComponent"] = lambda self, k=n_values + 1: self[k]
+    return type(f"Light{cls.__name__}", (LightMessage,), attrs)
 
 
 class _FrameType:
@@ -216,8 +234,9 @@ class _FrameType:
                 lists.append((name, starts[o], starts[o] + lengths[o]))  # arrays: lists
         self.lists = tuple(lists)
         self.strings = tuple(strings)
-        attrs = {"_msgname": cls.msgname, "_msg_id": cls.id}  # field names never start with _
-        self.light = type(f"Light{cls.__name__}", (LightMessage,), attrs)
+        self.light = _light_class(
+            cls, self.names, starts, cls.orders, lengths, set(strings), len(zero)
+        )
         proto = cls.__new__(cls)
         dialect.MAVLink_message.__init__(proto, cls.id, cls.msgname)
         proto._fieldnames = cls.fieldnames
@@ -288,6 +307,7 @@ class DatagramParser:
         types = self._types
         header = self._dialect.MAVLink_header
         new = object.__new__
+        new_tuple = tuple.__new__
         wanted = self.wanted
         light = self.light
         n = len(data)
@@ -316,16 +336,7 @@ class DatagramParser:
                 payload = payload[:size]
             t = ft.unpack(payload)
             if msg_id in light:
-                d = dict(zip(ft.names, ft.getter(t), strict=False))
-                for name, start, stop in ft.lists:
-                    d[name] = list(t[start:stop])
-                for name in ft.strings:
-                    d[name] = d[name].rstrip(b"\x00")
-                d["_src_system"] = data[i + 5]
-                d["_src_component"] = data[i + 6]
-                m = new(ft.light)
-                m.__dict__ = d
-                out.append(m)
+                out.append(new_tuple(ft.light, (*t, data[i + 5], data[i + 6])))
                 i = end
                 continue
             d = ft.base.copy()
