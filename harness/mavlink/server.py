@@ -265,7 +265,8 @@ class VehicleServer(InputDispatch, MessageHandlers, ParamProtocol, OutputAndLock
         self.signing = None
         if signing_key is not None:
             self.signing = Signing(signing_key, allow_unsigned_callback=_allow_all)
-        self._parsers = [DatagramParser(self._make_parser()) for _ in self.links]
+        self.tap = tap  # (before the decoders: without a tap they decode setpoints light)
+        self._parsers = [self._new_decoder() for _ in self.links]
         self.framer = Framer(system_id, component_id, self.signing)
         #: PX4 or ArduPilot dialect (harness.autopilot.conventions), from the commander
         self.conventions = self.commander.conventions

@@ -19,6 +19,11 @@ from link_protocol.datagram import UNSIGNED_ALLOWED, DatagramParser
 log = logging.getLogger("harness.mavlink.server")
 
 
+#: decoded as light messages (fields only, no pymavlink object) when no tap records frames:
+#: the setpoint a controller sends every tick, read by its handler and nothing else
+_LIGHT_IDS = frozenset({mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET})
+
+
 def _allow_all(_mav, _msg_id) -> bool:
     return True  # decide after parsing, so that refusals are counted by message type
 
@@ -34,6 +39,13 @@ class InputDispatch:
         if self.signing is not None:
             self.signing.install(p)  # shared: a replacement parser keeps the replay state
         return p
+
+    def _new_decoder(self) -> DatagramParser:
+        """A link's decoder; the per-tick setpoint light unless a tap wants each frame's bytes
+        (``get_msgbuf``, which a light message does not keep). Signed links decode everything
+        through pymavlink anyway (:meth:`DatagramParser.parse`)."""
+        light = _LIGHT_IDS if self.tap is None else frozenset()
+        return DatagramParser(self._make_parser(), light=light)
 
     # ------------------------------------------------------------------ input
     def poll(self, now_s: float) -> int:
@@ -58,7 +70,7 @@ class InputDispatch:
         except Exception:  # pymavlink should not raise with robust_parsing; never trust it
             st["parser_errors"] += 1
             idx = self._parsers.index(decoder)
-            self._parsers[idx] = DatagramParser(self._make_parser())
+            self._parsers[idx] = self._new_decoder()
             return 0
         if not msgs:
             return 0
