@@ -42,9 +42,18 @@ class BaroModel:
 
     def sample(self, state: VehicleState) -> BaroReading:
         c = self.config
-        if c.drift_walk_std_m > 0.0:
-            self.drift_m += float(self._rng.normal(0.0, c.drift_walk_std_m))
-        noise = float(self._rng.normal(0.0, c.noise_std_m)) if c.noise_std_m > 0.0 else 0.0
+        walk, noise_std = c.drift_walk_std_m, c.noise_std_m
+        noise = 0.0
+        if walk > 0.0 and noise_std > 0.0:
+            # both draws in one call: normal(0, s) is 0 + s * z of the same stream (the ``0 +``
+            # only turns -0.0 into 0.0, which the sums below cannot tell apart)
+            z_walk, z_noise = self._rng.standard_normal(2).tolist()
+            self.drift_m += walk * z_walk
+            noise = noise_std * z_noise
+        elif walk > 0.0:
+            self.drift_m += float(self._rng.normal(0.0, walk))
+        elif noise_std > 0.0:
+            noise = float(self._rng.normal(0.0, noise_std))
         alt_m = -float(state.pos_ned_m[2]) + self.drift_m + noise
         pressure = isa_pressure_pa(self._origin_alt_msl_m + alt_m)
         return new_baro_reading(state.time_s, pressure, alt_m, c.temperature_degc)

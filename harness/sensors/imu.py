@@ -32,16 +32,36 @@ class ImuModel:
     Speed: the draws of a sample come from one ``standard_normal(3 k)`` call for the k terms
     that are on, scaled per element. ``normal(0, s, 3)`` is ``0 + s * z`` per element of the
     same stream, so the values are the ones separate 3-element calls give (``0 +`` only turns a
-    -0.0 into 0.0, which no later addition can tell apart), at ~40 % of the cost.
+    -0.0 into 0.0, which no later addition can tell apart), at ~40 % of the cost. The sums are
+    then done in plain floats (IEEE additions in the same order as numpy's, so the same bits)
+    and the reading's two vectors are views of one array.
     """
 
     def __init__(self, config: ImuConfig, rng: np.random.Generator) -> None:
         self.config = config
         self._rng = rng
-        self.gyro_bias_radps = np.zeros(3)
-        self.accel_bias_mps2 = np.zeros(3)
+        self._gyro_bias = [0.0, 0.0, 0.0]  # plain floats: 3-element numpy ops cost more
+        self._accel_bias = [0.0, 0.0, 0.0]  # in call overhead than they compute
         self._scales_for: tuple[float, ...] = ()
         self._scales = np.zeros(0)
+
+    @property
+    def gyro_bias_radps(self) -> np.ndarray:
+        """The gyro bias now (a copy; assign to change it)."""
+        return np.array(self._gyro_bias)
+
+    @gyro_bias_radps.setter
+    def gyro_bias_radps(self, value) -> None:
+        self._gyro_bias = [float(v) for v in value]
+
+    @property
+    def accel_bias_mps2(self) -> np.ndarray:
+        """The accelerometer bias now (a copy; assign to change it)."""
+        return np.array(self._accel_bias)
+
+    @accel_bias_mps2.setter
+    def accel_bias_mps2(self, value) -> None:
+        self._accel_bias = [float(v) for v in value]
 
     def _batch_scales(self, stds: tuple[float, float, float, float]) -> np.ndarray:
         """Per-element scales of the terms that are on, 3 each (rebuilt when the config
@@ -56,19 +76,23 @@ class ImuModel:
         gyro_walk, accel_walk = c.gyro_bias_walk_std_radps, c.accel_bias_walk_std_mps2
         gyro_noise, accel_noise = c.gyro_noise_std_radps, c.accel_noise_std_mps2
         scales = self._batch_scales((gyro_walk, accel_walk, gyro_noise, accel_noise))
-        d = self._rng.standard_normal(scales.size) * scales if scales.size else scales
+        d = (self._rng.standard_normal(scales.size) * scales).tolist() if scales.size else []
         k = 0
+        gb, ab = self._gyro_bias, self._accel_bias
         if gyro_walk > 0.0:
-            self.gyro_bias_radps += d[k : k + 3]
-            k += 3
+            gb = self._gyro_bias = [gb[0] + d[0], gb[1] + d[1], gb[2] + d[2]]
+            k = 3
         if accel_walk > 0.0:
-            self.accel_bias_mps2 += d[k : k + 3]
+            ab = self._accel_bias = [ab[0] + d[k], ab[1] + d[k + 1], ab[2] + d[k + 2]]
             k += 3
-        gyro = state.rates_frd_radps + self.gyro_bias_radps
-        accel = state.specific_force_frd_mps2 + self.accel_bias_mps2
+        p, q, r = state.rates_frd_radps.tolist()
+        fx, fy, fz = state.specific_force_frd_mps2.tolist()
+        g0, g1, g2 = p + gb[0], q + gb[1], r + gb[2]
+        a0, a1, a2 = fx + ab[0], fy + ab[1], fz + ab[2]
         if gyro_noise > 0.0:
-            gyro = gyro + d[k : k + 3]
+            g0, g1, g2 = g0 + d[k], g1 + d[k + 1], g2 + d[k + 2]
             k += 3
         if accel_noise > 0.0:
-            accel = accel + d[k : k + 3]
-        return new_imu_reading(state.time_s, gyro, accel, c.temperature_degc)
+            a0, a1, a2 = a0 + d[k], a1 + d[k + 1], a2 + d[k + 2]
+        v = np.array((g0, g1, g2, a0, a1, a2))
+        return new_imu_reading(state.time_s, v[0:3], v[3:6], c.temperature_degc)
