@@ -57,6 +57,8 @@ class EstimatorModel:
         self._rng = rng
         self._error: list[float] = [0.0] * 9
         self._last_t: float | None = None
+        self._coef_key: tuple | None = None  # (dt, correlation time, sigmas) of _coef
+        self._coef: tuple[float, list[float]] = (0.0, [])  # phi, gain * sigma per element
 
     @property
     def error(self) -> np.ndarray:
@@ -78,10 +80,15 @@ class EstimatorModel:
         if not any(sigmas):  # the noise-free case costs nothing
             self._error = [0.0] * 9
             return truth
-        phi, gain = _gauss_markov_coefficients(dt, c.correlation_time_s)
+        key = (dt, c.correlation_time_s, sigmas)
+        if key != self._coef_key:  # dt is the tick: computed once per run, not per tick
+            phi, gain = _gauss_markov_coefficients(dt, c.correlation_time_s)
+            # gain * s * w is (gain * s) * w: the products per element are the same bits
+            self._coef_key, self._coef = key, (phi, [gain * s for s in sigmas])
+        phi, gains = self._coef
         noise = self._rng.standard_normal(9).tolist()
         self._error = err = [
-            phi * e + gain * s * w for e, s, w in zip(self._error, sigmas, noise, strict=True)
+            phi * e + g * w for e, g, w in zip(self._error, gains, noise, strict=True)
         ]
         dn, de, dd, dvn, dve, dvd, droll, dpitch, dyaw = err
         pn, pe, pd = truth.pos_ned_m.tolist()
