@@ -111,6 +111,8 @@ def test_relearn_windows_parse_and_bad_ones_are_refused():
         (["--relearn", "soon"], "--relearn 'soon': expected T_S or T_S:DUR_S"),
         (["--relearn", "600", "--relearn", "700:10"], "relearn windows overlap"),
         (["--online-delay-window-s", "-5"], "online delay window must be > 0 s"),
+        (["--lateral", "smp", "--relearn", "600"], "act on the hover"),
+        (["--lateral", "smp", "--online-delay"], "act on the hover"),
     ],
 )
 def test_fly_smp_bad_relearn_or_online_options_name_the_problem(argv, message):

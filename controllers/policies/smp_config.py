@@ -154,6 +154,11 @@ class SmpConfig:
         HebbianConfig(weight_norm_bound=self.weight_norm_bound)
         check_windows(self.relearn)
         OnlineDelayConfig(window_s=self.online_delay_window_s)
+        if self.lateral == "smp" and (self.relearn or self.online_delay):
+            raise ValueError(
+                "--relearn and --online-delay act on the hover (thrust) primitive; with "
+                "--lateral smp thrust comes from the PID: leave them out"
+            )
         for name in ("relearn_eta", "relearn_sigma"):
             value = getattr(self, name)
             if value is not None and not value >= 0.0:
