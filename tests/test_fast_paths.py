@@ -338,8 +338,10 @@ def _fake_run_seed(scenario, seed, out, *rest) -> dict:
     return {"seed": seed, "passed": True, "cpus": sorted(os.sched_getaffinity(0))}
 
 
-def test_run_sweep_pins_its_workers(monkeypatch, tmp_path):
-    """``run_sweep`` hands each local worker one CPU from :func:`pin_cpus_for` (here forced)."""
+def test_run_sweep_pins_its_two_process_workers_only(monkeypatch, tmp_path):
+    """``run_sweep --two-process`` hands each local worker one CPU from :func:`pin_cpus_for`
+    (here forced): it keeps a run's vehicle/fly hand-offs on one CPU. In-process runs (the
+    default) have no hand-offs and are left unpinned even when a pinning is offered."""
     if not hasattr(os, "sched_setaffinity"):
         pytest.skip("no CPU affinity on this platform")
     import harness.study.cli as study_cli
@@ -349,9 +351,14 @@ def test_run_sweep_pins_its_workers(monkeypatch, tmp_path):
     monkeypatch.setattr(study_cli, "pin_cpus_for", lambda n: [cpu] * n)
     scenario = Path(__file__).resolve().parents[1] / "scenarios" / "pid_hover.toml"
     results, _ = study_cli.run_sweep(
-        scenario, [0, 1, 2, 3], tmp_path, workers=2, progress=False, setpoint_m=1.0
-    )
+        scenario, [0, 1, 2, 3], tmp_path, workers=2, progress=False, setpoint_m=1.0,
+        in_process=False,
+    )  # fmt: skip
     assert [r["cpus"] for r in results] == [[cpu]] * 4
+    results, _ = study_cli.run_sweep(
+        scenario, [0, 1], tmp_path, workers=2, progress=False, setpoint_m=1.0
+    )
+    assert all(r["cpus"] == sorted(os.sched_getaffinity(0)) for r in results)
     monkeypatch.setattr(study_cli, "pin_cpus_for", lambda n: None)
     results, _ = study_cli.run_sweep(
         scenario, [0, 1], tmp_path, workers=2, progress=False, setpoint_m=1.0, pin_cpus=False
