@@ -46,16 +46,21 @@ def test_state_json_during_a_real_run(tmp_path, capsys):
     assert run_command(args, on_progress=during) == EXIT_OK
     assert f"live view: http://127.0.0.1:{port}/" in capsys.readouterr().err
     assert [s["t_s"] for s in seen] == [6.0, 10.0]
-    for s in seen:
+    for i, s in enumerate(seen):
         assert s["name"] == "smp_live" and s["duration_s"] == 12.0 and s["finished"] is None
-        # truth.csv is flushed once per sim second: the pose is at most ~1 s behind
-        assert s["t_s"] - 1.5 <= s["pose"]["time_s"] <= s["t_s"]
+        # truth.csv is flushed once per sim second: the first poll's pose is at most ~1 s
+        # behind. The tails are re-read at most every 0.1 s of wall time, and 4 sim s can take
+        # less than that on a fast run, so the second poll may get the first one's rows.
+        assert s["pose"]["time_s"] <= s["t_s"]
+        if i == 0 or s["pose"]["time_s"] != seen[0]["pose"]["time_s"]:
+            assert s["t_s"] - 1.5 <= s["pose"]["time_s"]
         assert s["pose"]["agl_m"] > 0 and s["rtf"] > 0
         assert s["learner"]["phase"] in ("delay bump", "washout", "learning", "testing")
         h = s["history"]
-        assert len(h["t"]) == len(h["alt"]) == len(h["setpoint"]) >= 10 * (s["t_s"] - 1.5)
+        n = len(h["t"])
+        assert n == len(h["alt"]) == len(h["setpoint"]) >= 10 * (s["pose"]["time_s"] - 1.5)
         assert h["t"] == sorted(h["t"])
-    assert len(seen[1]["history"]["t"]) > len(seen[0]["history"]["t"])
+    assert len(seen[1]["history"]["t"]) >= len(seen[0]["history"]["t"])
     assert seen[1]["learner"]["setpoint_m"] == 2.0
     with pytest.raises(OSError):  # closed with the run
         _get(f"http://127.0.0.1:{port}/state.json")

@@ -71,7 +71,12 @@ async def _offboard_flight(port: int) -> dict:
 
         seen["arrived"] = await _until(near, 15)
         seen["yaw_deg"] = (await tel.heading()).heading_deg
-        await offboard.stop()  # -> HOLD
+        await offboard.stop()  # -> HOLD, seen in the heartbeats that follow the ACK
+
+        async def mode_is_hold() -> bool:
+            return FlightMode(await tel.flight_mode()).name == "HOLD"
+
+        await _until(mode_is_hold, 3)
         seen["mode_after_stop"] = FlightMode(await tel.flight_mode()).name
         await action.land()
         seen["disarmed"] = await _until(lambda: _not(tel.armed()), 30)
