@@ -47,13 +47,43 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
+#: the kernel's UDP socket tables (Linux): read, they tell who is bound without binding
+UDP_TABLES = (Path("/proc/net/udp"), Path("/proc/net/udp6"))
+
+
 def udp_port_bound(port: int, host: str = "127.0.0.1") -> bool:
+    """Whether some socket is bound to UDP ``port`` now.
+
+    Read from the kernel's socket tables where there are some: a probe that binds the port
+    holds it for a moment, and a controller binding it in that moment fails with "Address
+    already in use" (seen in CI). Elsewhere the bind probe is the only way to ask.
+    """
+    bound = _bound_in_tables(port)
+    if bound is not None:
+        return bound
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         try:
             s.bind((host, port))
         except OSError:
             return True
         return False
+
+
+def _bound_in_tables(port: int) -> bool | None:
+    """``port`` in a local address of the UDP tables; ``None`` when they cannot be read."""
+    suffix = f":{port:04X}"
+    seen_a_table = False
+    for table in UDP_TABLES:
+        try:
+            lines = table.read_text().splitlines()[1:]
+        except OSError:
+            continue
+        seen_a_table = True
+        for line in lines:
+            fields = line.split()
+            if len(fields) > 1 and fields[1].endswith(suffix):
+                return True
+    return False if seen_a_table else None
 
 
 def controller_argv(
