@@ -23,13 +23,13 @@ from harness.runner.console import RunConsole
 from harness.runner.inprocess import InProcessRun
 from harness.runner.launcher import PROGRESS_RE, ProgressHook, RunHandles
 from harness.runner.outcome import (
-    PROGRESS_PERIOD_S,
     LaunchResult,
     ProcessOutcome,
     StopRequest,
-    _classify_controller_exit,
-    _describe_exit,
     _report_failure,
+    finish_progress,
+    judge_controller_exit,
+    judge_vehicle_exit,
 )
 from harness.runner.run_paths import RunPaths
 from harness.scenario.schema import Scenario
@@ -161,33 +161,12 @@ def _judge(
             f"vehicle stopped at t={run.sim_time_s:.1f} s sim: the controller exited (code "
             f"{ctl.returncode}) before it answered the vehicle (see {paths.controller_log})"
         )
-    elif result.stopped_by_signal:
-        pass  # its end is the stop's, whatever the code; the run is judged incomplete
-    elif veh.returncode != 0 and not result.timed_out:
-        veh.failed = True
-        veh.note = _describe_exit(veh.returncode)
-        _report_failure(result, veh, f"vehicle {veh.note}", paths.vehicle_log)
-    elif result.timed_out:
-        veh.failed = True
+    else:
+        judge_vehicle_exit(result, veh, paths)
     if run.controller_interrupted:
         ctl.stopped_by = "timeout" if result.timed_out else "runner"
         ctl.note = "did not end after the vehicle's end; interrupted"
     elif not result.stopped_by_signal and not run.controller_died_unanswered:
-        link_cut_s = min(
-            (e.t_s for e in scenario.events
-             if e.type == "link_outage" and e.params.get("direction") != "to_vehicle"),
-            default=float("inf"),
-        )  # fmt: skip
         exit_s = run.controller_exit_s if run.controller_exit_s is not None else result.sim_time_s
-        _classify_controller_exit(
-            ctl, result, paths, exit_s, link_cut_s, False,
-            vehicle_ended=veh.returncode == 0 and not result.timed_out,
-            duration_s=scenario.duration_s,
-        )  # fmt: skip
-    if (
-        bar is not None
-        and not (result.timed_out or result.stopped_by_signal)
-        and veh.returncode == 0
-        and result.sim_time_s >= scenario.duration_s - PROGRESS_PERIOD_S - 1e-9
-    ):
-        bar.finish()
+        judge_controller_exit(result, paths, scenario, exit_s, False)
+    finish_progress(bar, result, scenario.duration_s)

@@ -43,9 +43,9 @@ from harness.runner.outcome import (
     LaunchResult,
     ProcessOutcome,
     StopRequest,
-    _classify_controller_exit,
-    _describe_exit,
-    _report_failure,
+    finish_progress,
+    judge_controller_exit,
+    judge_vehicle_exit,
     last_line,
 )
 from harness.runner.run_paths import RunPaths
@@ -246,13 +246,6 @@ def launch(
         controller_event_exit = False
         # the runner's sim time when it saw the controller exit (None: still running)
         controller_exit_s: float | None = None
-        # a controller that gives up after the vehicle cut the link (link_outage) does what a
-        # controller should: its exit is expected, not a process failure
-        link_cut_s = min(
-            (e.t_s for e in scenario.events
-             if e.type == "link_outage" and e.params.get("direction") != "to_vehicle"),
-            default=float("inf"),
-        )  # fmt: skip
         stalled = False
         last_progress_wall = time.perf_counter()
 
@@ -321,14 +314,8 @@ def launch(
         veh.returncode = vproc.returncode
         if stalled:
             veh.failed = True
-        elif result.stopped_by_signal:
-            pass  # its exit is the stop's, whatever the code; the run is judged incomplete
-        elif veh.returncode != 0 and not result.timed_out:
-            veh.failed = True
-            veh.note = _describe_exit(veh.returncode)
-            _report_failure(result, veh, f"vehicle {veh.note}", paths.vehicle_log)
-        elif result.timed_out:
-            veh.failed = True
+        else:
+            judge_vehicle_exit(result, veh, paths)
         if cproc.poll() is None and not (result.timed_out or stalled):
             # the vehicle announced its end (HEARTBEAT MAV_STATE_POWEROFF): a controller that
             # heeds it exits by itself once its logs are written; others are stopped below
@@ -346,18 +333,8 @@ def launch(
             if controller_exit_s is None:
                 ctl.returncode = cproc.returncode
                 controller_exit_s = result.sim_time_s
-            _classify_controller_exit(
-                ctl, result, paths, controller_exit_s, link_cut_s, controller_event_exit,
-                vehicle_ended=veh.returncode == 0 and not result.timed_out,
-                duration_s=scenario.duration_s,
-            )  # fmt: skip
-        if (
-            bar is not None
-            and not (result.timed_out or result.stopped_by_signal)
-            and veh.returncode == 0
-            and result.sim_time_s >= scenario.duration_s - PROGRESS_PERIOD_S - 1e-9
-        ):
-            bar.finish()
+            judge_controller_exit(result, paths, scenario, controller_exit_s, controller_event_exit)
+        finish_progress(bar, result, scenario.duration_s)
     except KeyboardInterrupt:
         result.failures.append("interrupted (Ctrl-C)")
         for proc, out in ((vproc, veh), (cproc, ctl)):

@@ -10,9 +10,12 @@ import os
 import signal
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from harness.runner.run_paths import RunPaths
+
+if TYPE_CHECKING:
+    from harness.scenario.schema import Scenario
 
 #: the vehicle prints a progress line every this many seconds of simulation time
 PROGRESS_PERIOD_S = 1.0
@@ -136,6 +139,53 @@ def _classify_controller_exit(
     _report_failure(
         result, ctl, f"controller {how} mid-run at about t={exit_s:.1f} s sim", paths.controller_log
     )
+
+
+def link_cut_s(scenario: Scenario) -> float:
+    """Sim time the vehicle first cuts the link to the controller (a ``link_outage`` event not
+    only toward the vehicle; inf: none): a controller that gives up after it does what it should."""
+    return min(
+        (e.t_s for e in scenario.events
+         if e.type == "link_outage" and e.params.get("direction") != "to_vehicle"),
+        default=float("inf"),
+    )  # fmt: skip
+
+
+def judge_vehicle_exit(result: LaunchResult, veh: ProcessOutcome, paths: RunPaths) -> None:
+    """What the vehicle's exit code means once it has ended (both launchers judge alike): a
+    stop's end is the stop's, a non-zero code is a failure, a timeout fails it quietly."""
+    if result.stopped_by_signal:
+        return  # its end is the stop's, whatever the code; the run is judged incomplete
+    if veh.returncode != 0 and not result.timed_out:
+        veh.failed = True
+        veh.note = _describe_exit(veh.returncode)
+        _report_failure(result, veh, f"vehicle {veh.note}", paths.vehicle_log)
+    elif result.timed_out:
+        veh.failed = True
+
+
+def judge_controller_exit(
+    result: LaunchResult, paths: RunPaths, scenario: Scenario, exit_s: float, event_exit: bool
+) -> None:
+    """The controller's own exit judged against the scenario (its link cuts, its duration) and
+    the vehicle's end, the same way in both launchers."""
+    _classify_controller_exit(
+        result.controller, result, paths, exit_s, link_cut_s(scenario), event_exit,
+        vehicle_ended=result.vehicle.returncode == 0 and not result.timed_out,
+        duration_s=scenario.duration_s,
+    )  # fmt: skip
+
+
+def finish_progress(bar: Any, result: LaunchResult, duration_s: float) -> None:
+    """Fill the progress bar only for a run that reached its end: not stopped, not timed out,
+    the vehicle exited 0 within the last progress period of the scenario's duration."""
+    if (
+        bar is not None
+        and not (result.timed_out or result.stopped_by_signal)
+        and result.vehicle.returncode == 0
+        and result.sim_time_s >= duration_s - PROGRESS_PERIOD_S - 1e-9
+    ):
+        bar.finish()
 
 
 def first_failsafe_s(truth_csv: Path) -> float:
