@@ -15,6 +15,7 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 from mavpeer import Peer, free_udp_port, start_vehicle
+from mavsdkpeer import connect, until
 from pymavlink.dialects.v20 import common as mavlink
 
 from harness.autopilot.params import MAV_PARAM_TYPE_INT32, encode_wire
@@ -24,18 +25,7 @@ PX4_RTL = (4 << 16) | (5 << 24)
 NAN = math.nan
 
 
-async def _until(check, timeout_s: float, period_s: float = 0.05):
-    loop = asyncio.get_running_loop()
-    end = loop.time() + timeout_s
-    while True:
-        value = await check()
-        if value or loop.time() > end:
-            return value
-        await asyncio.sleep(period_s)
-
-
 async def _gps_failure_flight(port: int) -> dict:
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.failure import FailureAsync
     from mavsdk.asyncio.plugins.param import ParamAsync
@@ -44,11 +34,8 @@ async def _gps_failure_flight(port: int) -> dict:
     from mavsdk.plugins.telemetry import FlightMode
 
     seen: dict = {}
-    mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    mav, system = await connect(port)
     try:
-        await mav.add_any_connection(f"udpin://127.0.0.1:{port}")
-        system = await mav.first_autopilot(timeout_s=15)
-        assert system is not None
         tel, action, param = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
 
         async def global_ok():
@@ -58,7 +45,7 @@ async def _gps_failure_flight(port: int) -> dict:
             h = await tel.health()
             return h.is_armable and h.is_global_position_ok and h.is_home_position_ok
 
-        seen["ok_before"] = await _until(armable, 20)
+        seen["ok_before"] = await until(armable, 20)
         await param.set_param_int("SYS_FAILURE_EN", 1)
         # the failure plugin reads SYS_FAILURE_EN when it is made (as PX4's own MAVSDK tests
         # order it: the parameter first)
@@ -71,19 +58,19 @@ async def _gps_failure_flight(port: int) -> dict:
             mode = FlightMode(await tel.flight_mode()).name
             return mode == "HOLD" and (await tel.position()).relative_altitude_m > 2.7
 
-        seen["holding"] = await _until(holding, 20)
+        seen["holding"] = await until(holding, 20)
         await failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)
-        seen["global_lost"] = await _until(lambda: _not(global_ok()), 10)
+        seen["global_lost"] = await until(lambda: _not(global_ok()), 10)
         gps = await tel.gps_info()
         seen["fix"], seen["satellites"] = gps.fix_type.name, gps.num_satellites
 
         async def landing():
             return FlightMode(await tel.flight_mode()).name == "LAND"
 
-        seen["landing"] = await _until(landing, 15)  # 5 s of dead reckoning, then Descend
-        seen["disarmed"] = await _until(lambda: _not(tel.armed()), 30)
+        seen["landing"] = await until(landing, 15)  # 5 s of dead reckoning, then Descend
+        seen["disarmed"] = await until(lambda: _not(tel.armed()), 30)
         await failure.inject(FailureUnit.SENSOR_GPS, FailureType.OK, 0)
-        seen["global_back"] = await _until(global_ok, 10)
+        seen["global_back"] = await until(global_ok, 10)
     finally:
         mav.destroy()
     return seen

@@ -11,32 +11,12 @@ import math
 
 import pytest
 from mavpeer import free_udp_port, start_vehicle
+from mavsdkpeer import connect, until
 
 from harness.autopilot.geo import global_to_local, local_to_global
 
 pytest.importorskip("mavsdk.asyncio")
 SPEED = "4"
-
-
-async def _connect(port: int):
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
-
-    mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    await mav.add_any_connection(f"udpin://127.0.0.1:{port}")
-    system = await mav.first_autopilot(timeout_s=15)
-    assert system is not None
-    return mav, system
-
-
-async def _until(check, timeout_s: float, period_s: float = 0.05):
-    """Poll ``check()`` (an awaitable factory) until it is truthy; the last value."""
-    loop = asyncio.get_running_loop()
-    end = loop.time() + timeout_s
-    while True:
-        value = await check()
-        if value or loop.time() > end:
-            return value
-        await asyncio.sleep(period_s)
 
 
 async def _offboard_flight(port: int) -> dict:
@@ -47,10 +27,10 @@ async def _offboard_flight(port: int) -> dict:
     from mavsdk.plugins.telemetry import FlightMode
 
     seen: dict = {}
-    mav, system = await _connect(port)
+    mav, system = await connect(port)
     try:
         action, offboard, tel = ActionAsync(system), OffboardAsync(system), TelemetryAsync(system)
-        await _until(lambda: _armable(tel), 20)
+        await until(lambda: _armable(tel), 20)
         await action.arm()
         await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0))
         await offboard.start()
@@ -69,18 +49,18 @@ async def _offboard_flight(port: int) -> dict:
             p = (await tel.position_velocity_ned()).position
             return math.dist((p.north_m, p.east_m, p.down_m), (5.0, 5.0, -3.0)) < 0.5
 
-        seen["arrived"] = await _until(near, 15)
+        seen["arrived"] = await until(near, 15)
         seen["yaw_deg"] = (await tel.heading()).heading_deg
         await offboard.stop()  # -> HOLD, seen in the heartbeats that follow the ACK
 
         async def mode_is_hold() -> bool:
             return FlightMode(await tel.flight_mode()).name == "HOLD"
 
-        await _until(mode_is_hold, 3)
+        await until(mode_is_hold, 3)
         seen["mode_after_stop"] = FlightMode(await tel.flight_mode()).name
         await action.land()
-        seen["disarmed"] = await _until(lambda: _not(tel.armed()), 30)
-        seen["landed"] = await _until(lambda: _landed_state(tel, "ON_GROUND"), 5)
+        seen["disarmed"] = await until(lambda: _not(tel.armed()), 30)
+        seen["landed"] = await until(lambda: _landed_state(tel, "ON_GROUND"), 5)
     finally:
         mav.destroy()
     return seen
@@ -108,10 +88,10 @@ async def _mission_flight(port: int) -> dict:
     from mavsdk.plugins.telemetry import FlightMode
 
     seen: dict = {}
-    mav, system = await _connect(port)
+    mav, system = await connect(port)
     try:
         action, tel = ActionAsync(system), TelemetryAsync(system)
-        await _until(lambda: _armable(tel), 20)
+        await until(lambda: _armable(tel), 20)
         home = await tel.home()
         await action.set_takeoff_altitude(3.0)
         await action.set_return_to_launch_altitude(8.0)
@@ -122,7 +102,7 @@ async def _mission_flight(port: int) -> dict:
             mode = FlightMode(await tel.flight_mode()).name
             return mode == "HOLD" and abs((await tel.position()).relative_altitude_m - 3.0) < 0.2
 
-        seen["took_off"] = await _until(hovering, 20)
+        seen["took_off"] = await until(hovering, 20)
         seen["in_air"] = await tel.in_air()
         lat, lon = local_to_global(20.0, 10.0, home.latitude_deg, home.longitude_deg, 0, 0)
         await action.goto_location(lat, lon, home.absolute_altitude_m + 5.0, 0.0)
@@ -132,15 +112,15 @@ async def _mission_flight(port: int) -> dict:
             n, e = global_to_local(p.latitude_deg, p.longitude_deg, lat, lon, 0, 0)
             return math.hypot(n, e) < 0.5 and abs(p.relative_altitude_m - 5.0) < 0.5
 
-        seen["arrived"] = await _until(there, 30)
+        seen["arrived"] = await until(there, 30)
         await action.return_to_launch()
         seen["rtl_mode"] = FlightMode(await tel.flight_mode()).name
-        seen["disarmed"] = await _until(lambda: _not(tel.armed()), 60)
+        seen["disarmed"] = await until(lambda: _not(tel.armed()), 60)
         p = await tel.position()
         n, e = global_to_local(p.latitude_deg, p.longitude_deg, home.latitude_deg,
                                home.longitude_deg, 0, 0)  # fmt: skip
         seen["home_distance_m"] = math.hypot(n, e)
-        seen["landed"] = await _until(lambda: _landed_state(tel, "ON_GROUND"), 5)
+        seen["landed"] = await until(lambda: _landed_state(tel, "ON_GROUND"), 5)
     finally:
         mav.destroy()
     return seen
