@@ -52,7 +52,9 @@ from harness.autopilot.conventions import (
     AutopilotConventions,
 )
 from harness.autopilot.modes import FlightMode
-from harness.autopilot.params import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, ParamSpec
+from harness.autopilot.params import ParamSpec
+from harness.autopilot.params import float_spec as _f
+from harness.autopilot.params import int_spec as _i
 from harness.autopilot.trajectory import TrajectorySetpoint
 from harness.dynamics.state import IDLE_COMMAND, AttitudeMode, InnerLoopCommand, YawMode
 from link_protocol.modes import ARDUCOPTER_MODE_NAMES
@@ -129,14 +131,6 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
     12: (147, 132, 141, 2),  # EXTRA3: BATTERY_STATUS, DISTANCE_SENSOR, ALTITUDE, SYSTEM_TIME
 }
 DATA_STREAMS[0] = tuple(m for ids in DATA_STREAMS.values() for m in ids)  # ALL
-
-
-def _i(name: str, default: int, lo: int, hi: int, desc: str) -> ParamSpec:
-    return ParamSpec(name, MAV_PARAM_TYPE_INT32, float(default), float(lo), float(hi), desc)
-
-
-def _f(name: str, default: float, lo: float, hi: float, desc: str, unit: str = "") -> ParamSpec:
-    return ParamSpec(name, MAV_PARAM_TYPE_REAL32, default, lo, hi, desc, unit)
 
 
 ARDUPILOT_SPECS: tuple[ParamSpec, ...] = (

@@ -40,7 +40,8 @@ from harness.autopilot.flight_modes.base import line_limits, position_of
 from harness.autopilot.flight_modes.rtl import ReturnSettings
 from harness.autopilot.geo import global_to_local
 from harness.autopilot.modes import FlightMode
-from harness.autopilot.params import MAV_PARAM_TYPE_REAL32, ParamSpec
+from harness.autopilot.params import ParamSpec
+from harness.autopilot.params import float_spec as _f
 from harness.autopilot.position_targets import (
     TM_ACCELERATION,
     TM_POSITION,
@@ -74,10 +75,6 @@ _GLOBAL_AMSL, _GLOBAL_REL, _GLOBAL_TERRAIN = (
     frozenset({3, 6}),
     frozenset({10, 11}),
 )
-
-
-def _f(name: str, default: float, lo: float, hi: float, desc: str, unit: str = "") -> ParamSpec:
-    return ParamSpec(name, MAV_PARAM_TYPE_REAL32, default, lo, hi, desc, unit)
 
 
 GUIDED_SPECS: tuple[ParamSpec, ...] = (

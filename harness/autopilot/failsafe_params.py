@@ -7,16 +7,9 @@ Kept in one list per dialect, appended to the vehicle's table after the dialect'
 
 from __future__ import annotations
 
-from harness.autopilot.params import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, ParamSpec
-
-
-def _i(name: str, default: int, lo: int, hi: int, desc: str, unit: str = "") -> ParamSpec:
-    return ParamSpec(name, MAV_PARAM_TYPE_INT32, float(default), float(lo), float(hi), desc, unit)
-
-
-def _f(name: str, default: float, lo: float, hi: float, desc: str, unit: str = "") -> ParamSpec:
-    return ParamSpec(name, MAV_PARAM_TYPE_REAL32, default, lo, hi, desc, unit)
-
+from harness.autopilot.params import ParamSpec
+from harness.autopilot.params import float_spec as _f
+from harness.autopilot.params import int_spec as _i
 
 #: both dialects: PX4's battery and link-loss failsafes, EKF2's dead-reckoning limit, and the
 #: simulator's failure switches (ArduPilot SITL's names, like SIM_ENGINE_FAIL)

@@ -176,12 +176,19 @@ class ParameterTable:
         return encode_wire(self._specs[name].param_type, self._values[name])
 
 
-def _i(name: str, default: int, lo: int, hi: int, desc: str, unit: str = "") -> ParamSpec:
+def int_spec(name: str, default: int, lo: int, hi: int, desc: str, unit: str = "") -> ParamSpec:
+    """An INT32 parameter's spec (one helper for every module's table)."""
     return ParamSpec(name, MAV_PARAM_TYPE_INT32, float(default), float(lo), float(hi), desc, unit)
 
 
-def _f(name: str, default: float, lo: float, hi: float, desc: str, unit: str = "") -> ParamSpec:
+def float_spec(
+    name: str, default: float, lo: float, hi: float, desc: str, unit: str = ""
+) -> ParamSpec:
+    """A REAL32 parameter's spec (one helper for every module's table)."""
     return ParamSpec(name, MAV_PARAM_TYPE_REAL32, default, lo, hi, desc, unit)
+
+
+_i, _f = int_spec, float_spec
 
 
 #: COM_OBL_RC_ACT values (PX4 >= 1.14). Without RC (our case) PX4 falls back from the manual
