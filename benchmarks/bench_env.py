@@ -35,22 +35,9 @@ PHYSICS_HZ = 360.0
 def _raw_f450_wall_s(steps: int) -> float:
     """Wall seconds of ``steps`` bare ``run()`` calls of JSBSim's shipped F450 at 360 Hz,
     trimmed at its hover command (as benchmarks/bench_sweep_floor.py measures the floor)."""
-    import jsbsim
+    from bench_sweep_floor import raw_f450_fdm  # run as a script: benchmarks/ is on sys.path
 
-    saved = os.dup(1)  # its banner and files' version warnings go to stdout from C++
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    try:
-        fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir())
-        fdm.set_debug_level(0)
-        fdm.load_model("F450")
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-    fdm.set_dt(1.0 / PHYSICS_HZ)
-    fdm["fcs/throttle-cmd-norm"] = 0.415  # its hover command
-    fdm.run_ic()
+    fdm = raw_f450_fdm()
     run = fdm.run
     t0 = time.perf_counter()
     for _ in range(steps):

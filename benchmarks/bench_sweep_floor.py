@@ -39,27 +39,34 @@ from pathlib import Path
 PHYSICS_HZ = 360.0
 
 
+def raw_f450_fdm():
+    """JSBSim's shipped F450 at 360 Hz on its hover command, its C++ stdout chatter silenced
+    (the banner and files' version warnings are not ours); shared with bench_env.py."""
+    import jsbsim
+
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    try:
+        fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir())
+        fdm.set_debug_level(0)
+        fdm.load_model("F450")
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+    fdm.set_dt(1.0 / PHYSICS_HZ)
+    fdm["fcs/throttle-cmd-norm"] = 0.415  # its hover command
+    fdm.run_ic()
+    return fdm
+
+
 def _physics_worker(model: str, steps: int, cpu: int | None, barrier, results) -> None:
     """Load ``model``, wait for the others, then ``steps`` bare run() calls (a floor worker)."""
     if cpu is not None and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {cpu})
-    import jsbsim
-
     if model == "F450":
-        fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir())
-        fdm.set_debug_level(0)
-        saved = os.dup(1)  # its files' version warnings go to stdout from C++: not ours
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
-        try:
-            fdm.load_model("F450")
-        finally:
-            os.dup2(saved, 1)
-            os.close(saved)
-            os.close(devnull)
-        fdm.set_dt(1.0 / PHYSICS_HZ)
-        fdm["fcs/throttle-cmd-norm"] = 0.415  # its hover command
-        fdm.run_ic()
+        fdm = raw_f450_fdm()
     else:
         from harness.dynamics.fdm import FdmConfig, QuadrotorFdm
         from harness.dynamics.state import InnerLoopCommand
