@@ -297,11 +297,16 @@ def _run(
     return EXIT_CODES[summary["verdict"]]
 
 
+def verdict_word(verdict: str) -> str:
+    """summary.json's verdict as the console and overview.png say it."""
+    return {"pass": "PASSED", "fail": "FAILED"}.get(verdict, "INCOMPLETE")
+
+
 def _write_overview(
     evaluation: Evaluation, scenario: Scenario, paths: RunPaths, summary: dict[str, Any]
 ) -> None:
     """overview.png, titled with the verdict and every criterion's; listed in the summary."""
-    verdict = {"pass": "PASSED", "fail": "FAILED"}.get(summary["verdict"], "INCOMPLETE")
+    verdict = verdict_word(summary["verdict"])
     title = criteria_title(scenario.name, verdict, summary["criteria"])
     try:
         events = [e.to_json() for e in scenario.events]
@@ -324,7 +329,7 @@ def _report(summary: dict, paths: RunPaths) -> None:
         if not failure.startswith(("criterion failed", "incomplete: ")):
             print(f"  FAIL  {failure}", file=w)
     rtf = summary.get("realtime_factor")
-    verdict = {"pass": "PASSED", "fail": "FAILED"}.get(summary["verdict"], "INCOMPLETE")
+    verdict = verdict_word(summary["verdict"])
     if summary["incomplete_reason"]:
         verdict += f" ({summary['incomplete_reason']})"
     print(
