@@ -4,6 +4,7 @@ auto-disarm, land detector, the internal TAKEOFF/HOLD/LAND controller, setpoint 
 import math
 
 import pytest
+from commandersim import DT, CommanderSim
 
 from harness.autopilot.commander import (
     LANDED_IN_AIR,
@@ -16,45 +17,25 @@ from harness.autopilot.commander import (
     MAV_STATE_POWEROFF,
     MAV_STATE_STANDBY,
     AttitudeSetpoint,
-    Commander,
     ManualSetpoint,
 )
 from harness.autopilot.modes import FlightMode, custom_mode, from_custom_mode
-from harness.autopilot.params import ParameterTable
-from harness.dynamics.fdm import QuadrotorFdm
 
 NAN = math.nan
-DT = 1 / 36
 ARM = [1.0] + [NAN] * 6
 DISARM = [0.0] + [NAN] * 6
 OFFBOARD = [1 | 128 | 32, 6, 0, NAN, NAN, NAN, NAN]
 LEVEL_Q = (1.0, 0.0, 0.0, 0.0)
 
 
-class Sim:
-    def __init__(self, **params):
-        self.fdm = QuadrotorFdm()
-        self.params = ParameterTable.px4_defaults()
-        for k, v in params.items():
-            self.params.set(k, v)
-        self.c = Commander(self.params)
-        self.now = 0.0
-        self.state = self.fdm.state()
-        self.tick()
-
+class Sim(CommanderSim):
     def tick(self, n=1, setpoint=None, crashed=False):
-        for _ in range(n):
-            self.state = self.fdm.state()
-            if setpoint is not None:
-                self.c.handle_setpoint(self.now, setpoint)
-            self.c.update(self.now, self.state, crashed)
-            self.fdm.command(self.c.inner_loop_command(self.now, self.state))
-            self.fdm.step(10)
-            self.now += DT
-        self.state = self.fdm.state()
+        def feed(sim):
+            sim.c.handle_setpoint(sim.now, setpoint)
 
-    def cmd(self, command_id, params):
-        return self.c.handle_command(self.now, command_id, params, self.state)
+        for _ in range(n):
+            self.step(feed if setpoint is not None else None, crashed)
+        self.state = self.fdm.state()
 
 
 def thrust_sp(t):

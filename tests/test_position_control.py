@@ -9,47 +9,26 @@ import itertools
 import math
 
 import pytest
+from commandersim import DT, CommanderSim
 
-from harness.autopilot.commander import Commander, PositionTarget
+from harness.autopilot.commander import PositionTarget
 from harness.autopilot.geo import global_to_local, local_to_global
 from harness.autopilot.modes import FlightMode
-from harness.autopilot.params import ParameterTable
 from harness.autopilot.position_control import constrain_xy
 from harness.autopilot.position_targets import to_local
 from harness.autopilot.trajectory import StraightLine, TrajectorySetpoint
-from harness.dynamics.fdm import QuadrotorFdm
 from harness.dynamics.state import IDLE_COMMAND
 
 NAN = math.nan
-DT = 1 / 36
 ARM = [1.0] + [NAN] * 6
 POS_MASK = 8 | 16 | 32 | 64 | 128 | 256 | 2048
 
 
-class Sim:
-    def __init__(self, **params):
-        self.fdm = QuadrotorFdm()
-        self.params = ParameterTable.px4_defaults()
-        for k, v in params.items():
-            self.params.set(k, v)
-        self.c = Commander(self.params)
-        self.now = 0.0
-        self.state = self.fdm.state()
-        self.tick()
-
+class Sim(CommanderSim):
     def tick(self, seconds: float = DT, each=None) -> None:
         for _ in range(max(1, round(seconds / DT))):
-            self.state = self.fdm.state()
-            if each is not None:
-                each(self)
-            self.c.update(self.now, self.state, False)
-            self.fdm.command(self.c.inner_loop_command(self.now, self.state))
-            self.fdm.step(10)
-            self.now += DT
+            self.step(each)
         self.state = self.fdm.state()
-
-    def cmd(self, command_id, params, frame=None):
-        return self.c.handle_command(self.now, command_id, params, self.state, frame=frame)
 
     @property
     def pos(self):
