@@ -293,16 +293,12 @@ class SmpPolicy:
             assert self._bump is not None
             k = len(self._bump_cmd)
             self._bump_acc.append(a)  # observation at tick k, before command k is sent
-            if k < len(self._bump):
+            if k >= len(self._bump):  # a round is done: the learner, or another round
+                self._end_bump_round(t_s)
+            if self.primitive is None:  # still bumping (maybe the first step of a new round)
                 thrust = float(self._bump[k])
                 self._bump_cmd.append(thrust)
                 y, phase, mod, w = thrust - self.cfg.thrust_offset, BUMP_CODE, 0.0, 0.0
-            else:
-                self._end_bump_round(t_s)
-                if self.primitive is None:  # not significant yet: this step starts a new round
-                    thrust = float(self._bump[k])
-                    self._bump_cmd.append(thrust)
-                    y, phase, mod, w = thrust - self.cfg.thrust_offset, BUMP_CODE, 0.0, 0.0
         if self.primitive is not None:
             prim = self.primitive
             if self.cfg.relearn:
