@@ -167,7 +167,7 @@ class StreamEncoders:
             enabled,
             health,
             250,  # load 25 %
-            _u16(self.battery_voltage_v() * 1000.0),
+            _u16(self.battery.voltage_v() * 1000.0),
             _i16(self.battery.current_a * 100.0),
             0,
             _u16(errors),
@@ -175,7 +175,7 @@ class StreamEncoders:
             0,
             0,
             0,
-            int(self.battery_remaining() * 100.0),
+            int(self.battery.remaining() * 100.0),
             0,
             0,
             0,

@@ -249,12 +249,6 @@ class TelemetryEncoder(StreamEncoders, NavStreamEncoders, ReplyEncoders):
         """Step the battery to ``now_s`` (a no-op when the vehicle already did this tick)."""
         self.battery.update(now_s, self.commander.armed, state.motor_cmd_norm)
 
-    def battery_remaining(self) -> float:
-        return self.battery.remaining()
-
-    def battery_voltage_v(self) -> float:
-        return self.battery.voltage_v()
-
     # -- burst ------------------------------------------------------------------------------
     def encode(self, msg_ids: list[int], now_s: float, state: VehicleState) -> list[bytes]:
         """Frames for ``msg_ids`` (in the given order); skips messages without data."""
