@@ -130,17 +130,20 @@ class SystemFailsafes:
         if level <= self._level_acted:
             return
         self._level_acted = level
-        action = self._ardupilot_battery_action(level) if self.ardupilot else None
-        if not self.ardupilot:
-            act = int(self.commander.params["COM_LOW_BAT_ACT"])
-            if act == 2 and level >= CHARGE_CRITICAL:
-                action = "land"
-            elif act == 3 and level == CHARGE_CRITICAL:
-                action = "rtl"
-            elif act == 3 and level >= CHARGE_EMERGENCY:
-                action = "land"
+        pick = self._ardupilot_battery_action if self.ardupilot else self._px4_battery_action
+        action = pick(level)
         if action is not None:
             self._act(action, f"battery {LEVEL_NAMES.get(level, level)}")
+
+    def _px4_battery_action(self, level: int) -> str | None:
+        act = int(self.commander.params["COM_LOW_BAT_ACT"])
+        if act == 2 and level >= CHARGE_CRITICAL:
+            return "land"
+        if act == 3 and level == CHARGE_CRITICAL:
+            return "rtl"
+        if act == 3 and level >= CHARGE_EMERGENCY:
+            return "land"
+        return None
 
     def _ardupilot_battery_action(self, level: int) -> str | None:
         p = self.commander.params
